@@ -1,0 +1,32 @@
+"""The environments, registered under the ``hgrail/`` Gymnasium namespace (SPEC §3).
+
+Every env takes a ``scenario`` (built-in name, path or loaded scenario). :func:`make_env` builds the
+env a scenario asks for.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+
+from ..scenarios import Scenario, load_scenario
+
+__all__ = ["ENV_IDS", "make_env"]
+
+# scenario ``env`` key -> (Gymnasium id, entry point, default scenario)
+ENV_IDS = {
+    "tabletop": ("hgrail/Tabletop-v0", "hgrail.envs.tabletop_v0:TabletopEnv", "rldm2025-tabletop"),
+    "reach2d": ("hgrail/Reach2D-v0", "hgrail.envs.reach2d_v0:Reach2DEnv", "icdl2022-reach"),
+}
+
+for _env_id, _entry, _default in ENV_IDS.values():
+    if _env_id not in gym.registry:
+        gym.register(_env_id, entry_point=_entry, kwargs={"scenario": _default})
+
+
+def make_env(scenario: str | Scenario, **kwargs: Any) -> gym.Env:
+    """Make the registered env that ``scenario`` targets (``env`` key of the file)."""
+    loaded = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    env_id = ENV_IDS[loaded.env][0]
+    return gym.make(env_id, scenario=loaded, disable_env_checker=True, **kwargs)

@@ -1,0 +1,126 @@
+"""The discrete scene shared by the environments: world state, phase, goal flags and camera frames.
+
+Each environment owns its geometry (where the end effector is, which object it touches) and hands the
+touched objects to :meth:`Scene.touch`; the scene applies the scenario's rules and keeps the frame,
+the ground-truth flags and the events of the step up to date.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..scenarios import Scenario, ScenarioError, load_scenario
+from ..scenarios.world import START, Contact, WorldState
+from .rendering import TopCamera, draw_scene
+
+__all__ = ["Scene", "resolve_scenario"]
+
+
+def resolve_scenario(scenario: str | Scenario, env: str) -> Scenario:
+    """Load ``scenario`` (a name, a path or a :class:`Scenario`) and check that it targets ``env``."""
+    loaded = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if loaded.env != env:
+        raise ScenarioError(f"{loaded.source}: env: scenario is for env {loaded.env!r}, not {env!r}; "
+                            f"use the matching environment")
+    return loaded
+
+
+class Scene:
+    """Discrete state of a scenario's objects, with its frame and ground-truth flags.
+
+    Parameters
+    ----------
+    scenario
+        A validated scenario.
+    camera
+        The top camera that draws frames.
+    background
+        RGB colour of the table (or plane).
+    alpha_off
+        Opacity of an unlit button's colour over the background.
+    """
+
+    def __init__(self, scenario: Scenario, camera: TopCamera, background: tuple[int, int, int],
+                 alpha_off: float = 0.55) -> None:
+        self.scenario = scenario
+        self.camera = camera
+        self.background = background
+        self.alpha_off = alpha_off
+        self.rules = scenario.world_rules()
+        self._frames: dict[tuple[WorldState, frozenset[str]], NDArray[np.uint8]] = {}
+        self.phase = 0
+        self._phase_rules = scenario.phases[0].rules()
+        self.state = START
+        self._refresh()
+
+    # --- phase and state ----------------------------------------------------------------------
+    @property
+    def absent(self) -> frozenset[str]:
+        """Objects not on the table in the current phase."""
+        return self._phase_rules.absent
+
+    def set_phase(self, index: int) -> None:
+        """Apply phase ``index`` of the schedule now; absent objects drop out of the state."""
+        if not 0 <= index < len(self.scenario.phases):
+            raise ValueError(f"phase {index} does not exist; scenario {self.scenario.name!r} has "
+                             f"{len(self.scenario.phases)} phases (0..{len(self.scenario.phases) - 1})")
+        self.phase = index
+        self._phase_rules = self.scenario.phases[index].rules()
+        gone = self.absent
+        s = self.state
+        self.state = WorldState(s.lit - gone, None if s.held in gone else s.held,
+                                frozenset(p for p in s.placed if not set(p) & gone))
+        self._refresh()
+
+    def reset(self) -> None:
+        """Full reset of the objects: nothing lit, held or placed."""
+        self.state = START
+        self._refresh()
+
+    def touch(self, contacts: list[Contact]) -> tuple[str, ...]:
+        """Apply the first contact that changes the state; return the goals that became true."""
+        for contact in contacts:
+            nxt = self.rules.apply(self.state, contact, self._phase_rules)
+            if nxt is not None:
+                before = self.flags
+                self.state = nxt
+                self._refresh()
+                return tuple(n for n, b, a in zip(self.rules.goal_names, before, self.flags) if a and not b)
+        return ()
+
+    def _refresh(self) -> None:
+        self.flags = self.rules.flags(self.state)
+        self.flag_map = MappingProxyType(dict(zip(self.rules.goal_names, self.flags)))
+        key = (self.state, self.absent)
+        if key not in self._frames:
+            self._frames[key] = draw_scene(self.camera, self.scenario.objects, self.state, self.absent,
+                                           self.background, self.alpha_off)
+        self.clean_frame = self._frames[key]
+
+    # --- observation --------------------------------------------------------------------------
+    def frame(self, noise: float, rng: np.random.Generator) -> NDArray[np.uint8]:
+        """The camera frame, with Gaussian pixel noise of standard deviation ``noise`` (0-255 scale)."""
+        if noise <= 0.0:
+            return self.clean_frame.copy()  # a new array each step: users keep the frames they get
+        noisy = self.clean_frame + rng.normal(0.0, noise, self.clean_frame.shape)
+        return np.clip(noisy, 0, 255).round().astype(np.uint8)
+
+    def info(self, events: tuple[str, ...]) -> dict[str, Any]:
+        """Ground truth of the step, for evaluation and tests only (SPEC §3)."""
+        return {"events": events, "flags": self.flag_map, "phase": self.phase}
+
+    # --- snapshot -----------------------------------------------------------------------------
+    def get_state(self) -> dict[str, Any]:
+        """JSON-ready snapshot of the discrete scene."""
+        s = self.state
+        return {"phase": self.phase, "lit": sorted(s.lit), "held": s.held, "placed": sorted(map(list, s.placed))}
+
+    def set_state(self, snap: dict[str, Any]) -> None:
+        """Restore a :meth:`get_state` snapshot."""
+        self.set_phase(int(snap["phase"]))
+        self.state = WorldState(frozenset(snap["lit"]), snap["held"], frozenset(tuple(p) for p in snap["placed"]))
+        self._refresh()

@@ -1,0 +1,199 @@
+"""``hgrail/Tabletop-v0``: the RLDM-2025 UR5e tabletop as a fast kinematic twin in numpy (SPEC §3, §4.1).
+
+No physics engine: the end effector moves at most ``max_move`` (5 cm) per step inside the workspace;
+buttons latch when touched from above; grasp and release are automatic. The camera is a 64x64 top
+view of the table in which the arm is never drawn.
+
+Perception layout (all floats; ``n`` objects in scenario order, ``b`` buttons):
+``[3n]`` object position minus end effector, per axis divided by the workspace extent (a held cylinder
+reads 0; an absent object reads the sentinel 0); ``[n]`` presence bits; ``[b]`` button lit bits;
+``[1]`` gripper force (holding something).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from ..scenarios import Scenario
+from ..scenarios.world import Contact
+from .rendering import TopCamera
+from .scene import Scene, resolve_scenario
+
+__all__ = ["TabletopEnv"]
+
+_TABLE = (150, 138, 120)
+
+
+class TabletopEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
+    """Kinematic twin of the H-GRAIL UR5e tabletop.
+
+    Parameters
+    ----------
+    scenario
+        Built-in name, path of a TOML file, or a loaded :class:`~hgrail.scenarios.Scenario` with
+        ``env = "tabletop"``.
+    image_size
+        Height and width of the camera frame in pixels.
+    image_noise
+        Standard deviation of Gaussian pixel noise (0-255 scale); 0 gives clean frames.
+    max_move, press_radius, press_height, grasp_radius, grasp_height, release_radius, release_height,
+    start_height
+        Geometry of SPEC §4.1, in metres.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, scenario: str | Scenario = "rldm2025-tabletop", *, image_size: int = 64,
+                 image_noise: float = 0.0, render_mode: str | None = None, max_move: float = 0.05,
+                 press_radius: float = 0.04, press_height: float = 0.02, grasp_radius: float = 0.04,
+                 grasp_height: float = 0.03, release_radius: float = 0.06, release_height: float = 0.10,
+                 start_height: float = 0.20) -> None:
+        self.scenario = resolve_scenario(scenario, "tabletop")
+        if image_size < 8 or image_noise < 0 or max_move <= 0:
+            raise ValueError("image_size must be >= 8, image_noise >= 0 and max_move > 0")
+        self.render_mode = render_mode
+        self.image_noise = float(image_noise)
+        self.max_move = max_move
+        self._press = (press_radius**2, press_height)
+        self._grasp = (grasp_radius**2, grasp_height)
+        self._release = (release_radius**2, release_height)
+        self.start_height = start_height
+        ws = self.scenario.workspace
+        self._low = np.array([ws["x"][0], ws["y"][0], ws["z"][0]])
+        self._high = np.array([ws["x"][1], ws["y"][1], ws["z"][1]])
+        self._inv_extent = 1.0 / (self._high - self._low)
+        self._bounds = (tuple(self._low.tolist()), tuple(self._high.tolist()))
+        self.scene = Scene(self.scenario, self._camera(image_size), _TABLE)
+        objects = self.scenario.objects
+        self._names = [o.name for o in objects]
+        self._home = {o.name: (o.position[0], o.position[1]) for o in objects}
+        self._buttons = [o.name for o in objects if o.kind == "button"]
+        self._cylinders = [o.name for o in objects if o.kind == "cylinder"]
+        self._boxes = [o.name for o in objects if o.kind == "box"]
+        n, b = len(objects), len(self._buttons)
+        self.observation_space = spaces.Dict({
+            "perception": spaces.Box(-1.0, 1.0, shape=(4 * n + b + 1,), dtype=np.float64),
+            "image": spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8),
+        })
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self.ee: tuple[float, float, float] = (0.0, float(np.mean(ws["y"])), start_height)
+        self._sync()
+
+    def _camera(self, size: int) -> TopCamera:
+        # A square view centred on the workspace with a 5 cm margin: pixels are square, as in a camera.
+        (x0, x1), (y0, y1) = self.scenario.workspace["x"], self.scenario.workspace["y"]
+        half = max(x1 - x0, y1 - y0) / 2 + 0.05
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        return TopCamera((cx - half, cx + half), (cy - half, cy + half), size)
+
+    # --- Gymnasium API ------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Full reset (default) or, with ``options={"partial": True}``, a partial one.
+
+        A full reset clears the scene; a partial reset keeps every object state (a held cylinder stays
+        in the gripper). Both put the end effector at a random point of the workspace at ``start_height``.
+        """
+        super().reset(seed=seed)
+        options = options or {}
+        unknown = set(options) - {"partial"}
+        if unknown:
+            raise ValueError(f"unknown reset option {sorted(unknown)[0]!r}; the only option is 'partial'")
+        if not options.get("partial", False):
+            self.scene.reset()
+        xy = self.np_random.uniform(self._low[:2], self._high[:2])
+        self.ee = (float(xy[0]), float(xy[1]), self.start_height)
+        self._sync()
+        return self._observation(), self.scene.info(())
+
+    def step(self, action: NDArray[np.float32]):
+        """Move the end effector; touching an object may fire one ground-truth event."""
+        # Plain floats: on three numbers Python arithmetic is several times faster than numpy calls.
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (3,):
+            raise ValueError(f"action must have shape (3,), got {a.shape}")
+        ax, ay, az = a.tolist()
+        norm = math.sqrt(ax * ax + ay * ay + az * az)
+        if not math.isfinite(norm):
+            raise ValueError(f"action must be finite, got {action!r}")
+        if norm > 1e-12:
+            # Direction of the action, at speed min(|a|, 1): one step moves at most max_move.
+            k = self.max_move * min(norm, 1.0) / norm
+            (x0, y0, z0), (x1, y1, z1) = self._bounds
+            x, y, z = self.ee
+            self.ee = (min(max(x + k * ax, x0), x1), min(max(y + k * ay, y0), y1), min(max(z + k * az, z0), z1))
+        events = self.scene.touch(self._contacts())
+        if events:
+            self._sync()
+        return self._observation(), 0.0, False, False, self.scene.info(events)
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The noiseless camera frame (``render_mode="rgb_array"``)."""
+        return self.scene.clean_frame.copy() if self.render_mode == "rgb_array" else None
+
+    # --- experiment driver --------------------------------------------------------------------
+    def set_phase(self, index: int) -> None:
+        """Switch to phase ``index`` of the scenario's schedule (for the experiment driver only)."""
+        self.scene.set_phase(index)
+        self._sync()
+
+    def get_state(self) -> dict[str, Any]:
+        """Exact snapshot: end effector, scene, phase and the env's random generator."""
+        return {"ee": list(self.ee), "scene": self.scene.get_state(),
+                "rng": self.np_random.bit_generator.state}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore a :meth:`get_state` snapshot."""
+        self.scene.set_state(state["scene"])
+        x, y, z = (float(v) for v in state["ee"])
+        self.ee = (x, y, z)
+        self.np_random.bit_generator.state = state["rng"]
+        self._sync()
+
+    # --- geometry -----------------------------------------------------------------------------
+    def _contacts(self) -> list[Contact]:
+        x, y, z = self.ee
+        state = self.scene.state
+        out: list[Contact] = []
+        r2, h = self._press
+        if z <= h:
+            out += [("press", b) for b in self._buttons if _near(self._home[b], x, y, r2)]
+        if state.held is None:
+            r2, h = self._grasp
+            if z <= h:
+                out += [("grab", c) for c in self._cylinders if _near(self._home[c], x, y, r2)]
+        else:
+            r2, h = self._release
+            if z <= h:
+                out += [("place", state.held, box) for box in self._boxes if _near(self._home[box], x, y, r2)]
+        return out
+
+    def _sync(self) -> None:
+        """Recompute what changes only with the scene: object positions, presence, bits."""
+        state, absent = self.scene.state, self.scene.absent
+        placed = dict(state.placed)
+        pos = np.zeros((len(self._names), 3))
+        for i, name in enumerate(self._names):
+            pos[i, :2] = self._home[placed[name]] if name in placed else self._home[name]
+        self._obj_pos = pos
+        self._held_row = self._names.index(state.held) if state.held else -1
+        self._present = np.array([[n not in absent] for n in self._names], dtype=np.float64)
+        lit = [b in state.lit for b in self._buttons]
+        self._tail = np.concatenate([self._present[:, 0], lit, [state.held is not None]]).astype(np.float64)
+
+    def _observation(self) -> dict[str, NDArray[Any]]:
+        rel = (self._obj_pos - np.array(self.ee)) * self._inv_extent
+        if self._held_row >= 0:
+            rel[self._held_row] = 0.0
+        rel *= self._present
+        perception = np.concatenate((rel.ravel(), self._tail))
+        return {"perception": perception, "image": self.scene.frame(self.image_noise, self.np_random)}
+
+
+def _near(centre: tuple[float, float], x: float, y: float, r2: float) -> bool:
+    return (centre[0] - x) ** 2 + (centre[1] - y) ** 2 <= r2
