@@ -106,8 +106,11 @@ class Scene:
         """The camera frame, with Gaussian pixel noise of standard deviation ``noise`` (0-255 scale)."""
         if noise <= 0.0:
             return self.clean_frame.copy()  # a new array each step: users keep the frames they get
-        noisy = self.clean_frame + rng.normal(0.0, noise, self.clean_frame.shape)
-        return np.clip(noisy, 0, 255).round().astype(np.uint8)
+        noisy = rng.standard_normal(self.clean_frame.shape, dtype=np.float32)
+        noisy *= noise
+        noisy += self.clean_frame
+        np.clip(noisy, 0, 255, out=noisy)
+        return np.rint(noisy, out=noisy).astype(np.uint8)
 
     def info(self, events: tuple[str, ...]) -> dict[str, Any]:
         """Ground truth of the step, for evaluation and tests only (SPEC §3)."""

@@ -181,16 +181,18 @@ class TabletopEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
         for i, name in enumerate(self._names):
             pos[i, :2] = self._home[placed[name]] if name in placed else self._home[name]
         self._obj_pos = pos
-        self._held_row = self._names.index(state.held) if state.held else -1
-        self._present = np.array([[n not in absent] for n in self._names], dtype=np.float64)
+        present = np.array([n not in absent for n in self._names], dtype=np.float64)
+        # One factor per row: normalise by the workspace, and zero (the sentinel) the rows of absent
+        # objects and of the held cylinder, which sits at the end effector.
+        self._scale = present[:, None] * self._inv_extent
+        if state.held is not None:
+            self._scale[self._names.index(state.held)] = 0.0
         lit = [b in state.lit for b in self._buttons]
-        self._tail = np.concatenate([self._present[:, 0], lit, [state.held is not None]]).astype(np.float64)
+        self._tail = np.concatenate([present, lit, [state.held is not None]]).astype(np.float64)
 
     def _observation(self) -> dict[str, NDArray[Any]]:
-        rel = (self._obj_pos - np.array(self.ee)) * self._inv_extent
-        if self._held_row >= 0:
-            rel[self._held_row] = 0.0
-        rel *= self._present
+        rel = self._obj_pos - self.ee
+        rel *= self._scale
         perception = np.concatenate((rel.ravel(), self._tail))
         return {"perception": perception, "image": self.scene.frame(self.image_noise, self.np_random)}
 

@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import re
 from collections.abc import Container
-from typing import Union
 
 __all__ = ["Formula", "FormulaError", "TRUE", "parse", "evaluate", "names"]
 
 # A formula tree: a goal name, True, ("not", f), ("and", f, g) or ("or", f, g).
-Formula = Union[str, bool, tuple]
+Formula = str | bool | tuple
 TRUE: Formula = True
 
 _TOKEN = re.compile(r"\s*(\(|\)|[A-Za-z_][A-Za-z0-9_\-]*)")

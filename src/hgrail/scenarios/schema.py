@@ -231,7 +231,7 @@ def _check_overlaps(check: _Checker, objects: list[ObjectSpec]) -> None:
                 continue
             # A cylinder may start inside a holder or a box.
             pair = {a.kind, b.kind}
-            inner, outer = (a, b) if a.kind == "cylinder" else (b, a)
+            outer = b if a.kind == "cylinder" else a
             if "cylinder" in pair and outer.kind in ("holder", "box") and gap <= outer.size:
                 continue
             raise check.fail(f"object {b.name!r}.position", f"overlaps {a.name!r} (centres {gap:.3g} apart, "

@@ -1,0 +1,129 @@
+"""The ``hgrail`` command line: one program, one subcommand per job.
+
+Every error caused by the input (a bad scenario file, an unknown option, an existing output folder)
+is one line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .scenarios import Scenario, ScenarioError, builtin_names, load_scenario
+
+__all__ = ["main"]
+
+
+class UsageError(Exception):
+    """A problem with the command line or its inputs (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="hgrail", description="H-GRAIL: open-ended learning of goals, skills and curricula.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    demo = sub.add_parser("demo", help="run an environment with a random policy and save camera frames")
+    demo.add_argument("--scenario", default="rldm2025-tabletop", help="built-in name or TOML path")
+    demo.add_argument("--epochs", type=int, default=20, help="epochs of the random policy (default 20)")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--out", type=Path, default=Path("runs/demo"), help="folder for the PNG frames")
+    demo.add_argument("--max-frames", type=int, default=12, help="at most this many frames are saved")
+    demo.add_argument("--overwrite", action="store_true", help="replace an existing output folder's frames")
+
+    scenario = sub.add_parser("scenario", help="list, show or check scenario files")
+    scen = scenario.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    scen.add_parser("list", help="list the built-in scenarios")
+    show = scen.add_parser("show", help="print the goals and the dependency graph of each phase")
+    show.add_argument("name", help="built-in name or TOML path")
+    check = scen.add_parser("check", help="validate a scenario file")
+    check.add_argument("file", help="built-in name or TOML path")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``hgrail`` program; returns the exit code."""
+    try:
+        args = _build_parser().parse_args(argv)
+        handler = {"demo": _demo, "scenario": _scenario}[args.command]
+        return handler(args)
+    except (UsageError, ScenarioError) as err:
+        print(f"hgrail: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hgrail: interrupted", file=sys.stderr)
+        return 130
+
+
+# --- scenario ---------------------------------------------------------------------------------
+def _scenario(args: argparse.Namespace) -> int:
+    if args.action == "list":
+        for name in builtin_names():
+            scenario = load_scenario(name)
+            print(f"{name:<20} env={scenario.env:<9} epochs={scenario.epochs:<5} {scenario.description}")
+        return 0
+    if args.action == "check":
+        scenario = load_scenario(args.file)
+        print(f"{scenario.source}: ok ({len(scenario.objects)} objects, {len(scenario.goals)} goals, "
+              f"{len(scenario.phases)} phases)")
+        return 0
+    print(describe(load_scenario(args.name)))
+    return 0
+
+
+def describe(scenario: Scenario) -> str:
+    """Goals and, per phase, each goal's precondition: the dependency graph as text."""
+    lines = [f"{scenario.name} (env {scenario.env}, {scenario.epochs} epochs)", "goals:"]
+    lines += [f"  {g.name:<4} {g.description:<32} [{' '.join(g.event)}]" for g in scenario.goals]
+    bounds = [p.start_epoch for p in scenario.phases] + [scenario.epochs]
+    for k, phase in enumerate(scenario.phases):
+        lines.append(f"phase {k}: epochs {bounds[k]}-{bounds[k + 1] - 1}"
+                     + (f", absent: {', '.join(sorted(phase.absent))}" if phase.absent else ""))
+        for goal in scenario.goals:
+            if not scenario.goal_present(goal, k):
+                lines.append(f"  {goal.name:<4} absent")
+            else:
+                lines.append(f"  {goal.name:<4} <- {phase.requires_text.get(goal.name, 'true')}")
+        for group in phase.exclusive:
+            lines.append(f"  exclusive: {' / '.join(sorted(group))}")
+    return "\n".join(lines)
+
+
+# --- demo -------------------------------------------------------------------------------------
+def _demo(args: argparse.Namespace) -> int:
+    if args.epochs <= 0 or args.max_frames < 0:
+        raise UsageError(f"--epochs must be positive and --max-frames >= 0, got {args.epochs} and {args.max_frames}")
+    try:
+        import PIL  # noqa: F401
+
+        from .demo import run_demo, save_frames
+    except ImportError:
+        raise UsageError("saving frames needs Pillow; install the extra: pip install 'hgrail[images]'") from None
+    out: Path = args.out
+    if out.exists() and any(out.iterdir()) and not args.overwrite:
+        raise UsageError(f"{out} already exists and is not empty; choose another --out or pass --overwrite")
+    scenario = load_scenario(args.scenario)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UsageError(f"cannot create {out} ({err.strerror}); choose another --out") from None
+    events, frames = run_demo(scenario, epochs=args.epochs, seed=args.seed)
+    print(f"random policy on {scenario.name}: {args.epochs} epochs x 8 trials x 70 steps, seed {args.seed}")
+    for e in events:
+        print(f"  epoch {e.epoch:3d} trial {e.trial} step {e.step:2d}: {e.goal} ({e.description})")
+    reached = sorted({e.goal for e in events})
+    print(f"{len(events)} events; goals reached: {', '.join(reached) or 'none'}; "
+          f"never reached: {', '.join(g.name for g in scenario.goals if g.name not in reached) or 'none'}")
+    paths = save_frames(frames[: args.max_frames], out)
+    print(f"saved {len(paths)} camera frames to {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
