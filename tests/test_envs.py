@@ -9,13 +9,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from scripted import reach_ball, tabletop_do
 
 import hgrail
 from hgrail.envs import ENV_IDS
 from hgrail.envs.reach2d_v0 import Reach2DEnv
 from hgrail.envs.tabletop_v0 import TabletopEnv
 from hgrail.scenarios import ScenarioError
+from scripted import reach_ball, tabletop_do
 
 IDS = sorted(env_id for env_id, _entry, _default in ENV_IDS.values())
 
@@ -339,3 +339,90 @@ def test_make_env_picks_the_scenario_env():
 
     assert isinstance(make_env("rldm2025-tabletop").unwrapped, TabletopEnv)
     assert isinstance(make_env("icdl2022-reach").unwrapped, Reach2DEnv)
+
+
+# --- custom workspaces (valid scenarios the built-ins do not exercise) -----------------------------------
+REACH_MINI = """\
+name = "reach-mini"
+env = "reach2d"
+epochs = 5
+[workspace]
+x = [100, 2400]
+y = [50, 800]
+[[object]]
+name = "a"
+kind = "ball"
+position = [1000, 600]
+[[goal]]
+name = "A"
+event = "touch a"
+[[phase]]
+start_epoch = 0
+"""
+
+
+def test_tabletop_custom_workspace_in_space():
+    from importlib import resources
+
+    from hgrail.scenarios import parse_scenario
+
+    text = (resources.files("hgrail.scenarios") / "builtin" / "rldm2025-tabletop.toml").read_text(encoding="utf-8")
+    wide = parse_scenario(text.replace('epochs = 1500', 'epochs = 1500\n[workspace]\nx = [-0.5, 0.5]\n'
+                                       'y = [0.2, 0.9]\nz = [0.0, 0.4]'), "wide.toml")
+    env = TabletopEnv(scenario=wide)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    for action in random_actions(env, 100, seed=0):
+        obs = env.step(action)[0]
+        assert env.observation_space.contains(obs)
+
+
+def test_tabletop_low_workspace_reset_inside_workspace():
+    from hgrail.scenarios import parse_scenario
+
+    text = """\
+name = "low"
+env = "tabletop"
+epochs = 5
+[workspace]
+z = [0.0, 0.15]
+[[object]]
+name = "b"
+kind = "button"
+position = [0.0, 0.5]
+[[goal]]
+name = "B"
+event = "press b"
+[[phase]]
+start_epoch = 0
+"""
+    env = TabletopEnv(scenario=parse_scenario(text, "low.toml"))
+    obs, _ = env.reset(seed=0)
+    assert env.ee[2] <= 0.15
+    assert env.observation_space.contains(obs)
+
+
+def test_reach2d_reset_with_high_workspace():
+    from hgrail.scenarios import parse_scenario
+
+    sc = parse_scenario(REACH_MINI.replace("y = [50, 800]", "y = [400, 800]"), "high.toml")
+    env = Reach2DEnv(scenario=sc)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    obs, _ = env.reset(options={"partial": True})
+    assert env.observation_space.contains(obs)
+
+
+def test_reach2d_wide_workspace_in_space():
+    from hgrail.scenarios import parse_scenario
+
+    sc = parse_scenario(REACH_MINI.replace("x = [100, 2400]", "x = [0, 6000]").replace("[1000, 600]", "[5900, 600]"),
+                        "wide.toml")
+    env = Reach2DEnv(scenario=sc)
+    env.reset(seed=0)
+    inside = True
+    for action in [1.0, 1.0] + [0.0] * 150:  # turn to heading 180, then run left to the bound
+        obs = env.step(np.array([action], dtype=np.float32))[0]
+        inside &= bool(env.observation_space.contains(obs))
+    assert env.ee[0] < 3400
+    assert inside

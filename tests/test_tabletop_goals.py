@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scripted import reach_ball, tabletop_do
 
 from hgrail.envs.reach2d_v0 import Reach2DEnv
 from hgrail.envs.tabletop_v0 import TabletopEnv
 from hgrail.scenarios import parse_scenario
+from scripted import reach_ball, tabletop_do
 
 GOALS = ("G1", "G2", "G3", "G4", "G5", "G6")
 

@@ -11,6 +11,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .config import ConfigError, ExperimentConfig, apply_overrides, system_config
 from .scenarios import Scenario, ScenarioError, builtin_names, load_scenario
 
 __all__ = ["main"]
@@ -37,6 +38,17 @@ def _build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--max-frames", type=int, default=12, help="at most this many frames are saved")
     demo.add_argument("--overwrite", action="store_true", help="replace an existing output folder's frames")
 
+    run = sub.add_parser("run", help="run one system on one scenario with one seed; write the run folder")
+    run.add_argument("--scenario", default="rldm2025-tabletop", help="built-in name or TOML path")
+    run.add_argument("--system", default="hgrail", help="hgrail, s-gd, rnd-gd or an ablation")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--epochs", type=int, default=None, help="run length (default: the scenario's)")
+    run.add_argument("--out", type=Path, required=True, help="run folder to create")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a config field, e.g. --set agent.experts.n_candidates=30 (repeatable)")
+    run.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
+    run.add_argument("--quiet", action="store_true", help="no progress line")
+
     scenario = sub.add_parser("scenario", help="list, show or check scenario files")
     scen = scenario.add_subparsers(dest="action", required=True, parser_class=_Parser)
     scen.add_parser("list", help="list the built-in scenarios")
@@ -51,9 +63,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hgrail`` program; returns the exit code."""
     try:
         args = _build_parser().parse_args(argv)
-        handler = {"demo": _demo, "scenario": _scenario}[args.command]
+        handler = {"demo": _demo, "run": _run, "scenario": _scenario}[args.command]
         return handler(args)
-    except (UsageError, ScenarioError) as err:
+    except (UsageError, ScenarioError, ConfigError) as err:
         print(f"hgrail: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -92,6 +104,63 @@ def describe(scenario: Scenario) -> str:
                 lines.append(f"  {goal.name:<4} <- {phase.requires_text.get(goal.name, 'true')}")
         for group in phase.exclusive:
             lines.append(f"  exclusive: {' / '.join(sorted(group))}")
+    return "\n".join(lines)
+
+
+# --- run --------------------------------------------------------------------------------------
+def experiment_config(args: argparse.Namespace) -> ExperimentConfig:
+    """The resolved configuration of ``hgrail run`` (system preset, then ``--set`` overrides)."""
+    if args.epochs is not None and args.epochs <= 0:
+        raise UsageError(f"--epochs must be positive, got {args.epochs}")
+    load_scenario(args.scenario)  # validate early, with the scenario's own message
+    config = ExperimentConfig(scenario=args.scenario, system=args.system, seed=args.seed,
+                              epochs=args.epochs or 0, agent=system_config(args.system))
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. --set agent.max_trial_steps=50")
+        overrides[key.strip()] = value.strip()
+    return apply_overrides(config, overrides)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .experiment.driver import run_experiment
+    from .experiment.storage import write_run
+
+    config = experiment_config(args)
+    out: Path = args.out
+    if out.exists() and any(out.iterdir()) and not args.overwrite:
+        raise UsageError(f"{out} already holds files; choose another --out or pass --overwrite")
+
+    def progress(p: dict) -> None:
+        if not args.quiet and (p["epoch"] % 10 == 0 or p["epoch"] == p["epochs"]):
+            print(f"\repoch {p['epoch']:5d}/{p['epochs']}  goals {p['goals']:2d}  discovery share "
+                  f"{p['discovery_share']:.2f}  competence {p['competence']:.2f}", end="", file=sys.stderr, flush=True)
+
+    result = run_experiment(config, progress)
+    if not args.quiet:
+        print(file=sys.stderr)
+    write_run(out, config, result)
+    print(summary(config, result))
+    print(f"run folder: {out}/")
+    return 0
+
+
+def summary(config: ExperimentConfig, result) -> str:
+    """A few lines on a finished run: discoveries and the competence at each phase's end."""
+    found = {}
+    for e in result.events:
+        if e["kind"] == "discovery" and e["ground_truth"] and e["ground_truth"] not in found:
+            found[e["ground_truth"]] = e["epoch"]
+    lines = [f"{config.system} on {config.scenario}, seed {config.seed}: {len(result.epochs)} epochs, "
+             f"{result.env_steps:,} training steps in {result.wall_time:.1f} s"]
+    lines.append("discovered: " + (", ".join(f"{g}@{ep}" for g, ep in sorted(found.items())) or "nothing"))
+    by_epoch: dict[int, list[float]] = {}
+    for r in result.evaluation:
+        by_epoch.setdefault(r["epoch"], []).append(r["score"])
+    curve = "  ".join(f"{ep}:{sum(v) / len(v):.2f}" for ep, v in sorted(by_epoch.items()))
+    lines.append(f"competence over the discoverable goals: {curve}")
     return "\n".join(lines)
 
 

@@ -65,8 +65,10 @@ class Reach2DEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
         self._balls = [(o.name, o.position) for o in self.scenario.objects]
         self._centres = np.array([p for _, p in self._balls])
         n = len(self._balls)
+        corners = np.array([(x0, y0), (x0, y1), (x1, y0), (x1, y1)])
+        far = max(float(np.hypot(*(corners - c).T).max()) for c in self._centres) / normaliser
         self.observation_space = spaces.Dict({
-            "perception": spaces.Box(0.0, 1.0, shape=(2 * n,), dtype=np.float64),
+            "perception": spaces.Box(0.0, max(1.0, far), shape=(2 * n,), dtype=np.float64),
             "image": spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8),
         })
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -87,9 +89,10 @@ class Reach2DEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
         if not partial:
             self.scene.reset()
             self._sync()
-        x0, x1, y0, _ = self._bounds
-        y_high = 200 if partial else 300
-        self.ee = (float(self.np_random.integers(x0, x1)), float(self.np_random.integers(y0, y_high)))
+        x0, x1, y0, y1 = self._bounds
+        # The authors' start bands, y in [50, 300) (full) and [50, 200) (partial), as offsets from y0.
+        y_high = min(y0 + (150 if partial else 250), y1)
+        self.ee = (float(self.np_random.integers(x0, x1)), float(self.np_random.integers(y0, max(y_high, y0 + 1))))
         return self._observation(), self.scene.info(())
 
     def step(self, action: NDArray[np.float32]):

@@ -63,7 +63,7 @@ class TabletopEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
         self._press = (press_radius**2, press_height)
         self._grasp = (grasp_radius**2, grasp_height)
         self._release = (release_radius**2, release_height)
-        self.start_height = start_height
+        self.start_height = min(max(start_height, self.scenario.workspace["z"][0]), self.scenario.workspace["z"][1])
         ws = self.scenario.workspace
         self._low = np.array([ws["x"][0], ws["y"][0], ws["z"][0]])
         self._high = np.array([ws["x"][1], ws["y"][1], ws["z"][1]])
@@ -82,7 +82,7 @@ class TabletopEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
             "image": spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8),
         })
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        self.ee: tuple[float, float, float] = (0.0, float(np.mean(ws["y"])), start_height)
+        self.ee: tuple[float, float, float] = (float(np.mean(ws["x"])), float(np.mean(ws["y"])), self.start_height)
         self._sync()
 
     def _camera(self, size: int) -> TopCamera:

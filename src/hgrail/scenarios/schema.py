@@ -7,6 +7,7 @@ the key and the fix. Loading validates everything, so a :class:`Scenario` in mem
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -136,7 +137,8 @@ class _Checker:
             raise self.fail(where, "expected a table", "see docs/scenarios.md for the schema")
         unknown = sorted(set(table) - allowed)
         if unknown:
-            raise self.fail(f"{where}.{unknown[0]}" if where else unknown[0], "unknown key",
+            key = unknown[0] if unknown[0].isprintable() else repr(unknown[0])  # keep the message one line
+            raise self.fail(f"{where}.{key}" if where else key, "unknown key",
                             f"use one of {', '.join(sorted(allowed))}")
         return table
 
@@ -181,9 +183,10 @@ def _parse_workspace(check: _Checker, raw: Any, env: str) -> dict[str, tuple[flo
     check.keys(raw, set(defaults), "workspace")
     out = dict(defaults)
     for axis, value in raw.items():
-        ok = isinstance(value, list) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value)
+        ok = isinstance(value, list) and len(value) == 2 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
         if not ok or value[0] >= value[1]:
-            raise check.fail(f"workspace.{axis}", f"expected [low, high] with low < high, got {value!r}",
+            raise check.fail(f"workspace.{axis}", f"expected finite [low, high] with low < high, got {value!r}",
                              "fix the bounds")
         out[axis] = (float(value[0]), float(value[1]))
     return out
@@ -212,7 +215,7 @@ def _parse_objects(check: _Checker, raw: Any, env: str, workspace: dict) -> tupl
             raise check.fail(f"{where}.position", f"{pos} is outside the workspace x {list(workspace['x'])}, "
                              f"y {list(workspace['y'])}", "move the object inside the workspace")
         size = table.get("size", DEFAULT_SIZE[kind])
-        if not isinstance(size, (int, float)) or isinstance(size, bool) or size <= 0:
+        if not isinstance(size, (int, float)) or isinstance(size, bool) or not 0 < size < math.inf:
             raise check.fail(f"{where}.size", f"must be a positive number, got {size!r}", "fix its value")
         shape = str(table.get("shape", "square" if kind == "box" else "round"))
         if shape not in ("square", "round"):
@@ -247,8 +250,9 @@ def _parse_goals(check: _Checker, raw: Any, objects: tuple[ObjectSpec, ...]) -> 
         check.keys(table, _GOAL_KEYS, f"goal[{i}]")
         name = check.require(table, "name", str, f"goal[{i}]")
         where = f"goal {name!r}"
-        if name in {"and", "or", "not", "true"} or not name.replace("_", "").replace("-", "").isalnum():
-            raise check.fail(where, "not a valid goal name", "use letters, digits, '_' or '-', not a keyword")
+        if name in {"and", "or", "not", "true"} or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_\-]*", name):
+            raise check.fail(where, "not a valid goal name", "start with a letter or '_', then letters, digits, "
+                             "'_' or '-'; not a keyword")
         if any(g.name == name for g in goals):
             raise check.fail(where, "duplicate goal name", "give each goal its own name")
         event = tuple(check.require(table, "event", str, where).split())
@@ -282,7 +286,7 @@ def _parse_phases(check: _Checker, raw: Any, epochs: int, objects: tuple[ObjectS
             raise check.fail(f"{where}.start_epoch", f"{start} is out of order or range",
                              f"phases start at 0 and increase strictly, below epochs = {epochs}")
         absent = table.get("absent", [])
-        if not isinstance(absent, list) or not set(absent) <= object_names:
+        if not isinstance(absent, list) or not all(isinstance(a, str) for a in absent) or not set(absent) <= object_names:
             raise check.fail(f"{where}.absent", f"unknown object in {absent!r}", "name objects from [[object]]")
         exclusive = _parse_exclusive(check, table.get("exclusive", []), goal_names, where)
         requires_text = check.keys(table.get("requires", {}), goal_names, f"{where}.requires")
@@ -303,7 +307,8 @@ def _parse_phases(check: _Checker, raw: Any, epochs: int, objects: tuple[ObjectS
 
 
 def _parse_exclusive(check: _Checker, raw: Any, goal_names: set[str], where: str) -> tuple[frozenset[str], ...]:
-    ok = isinstance(raw, list) and all(isinstance(g, list) and len(g) >= 2 for g in raw)
+    ok = isinstance(raw, list) and all(
+        isinstance(g, list) and len(g) >= 2 and all(isinstance(n, str) for n in g) for g in raw)
     if not ok:
         raise check.fail(f"{where}.exclusive", f"expected lists of two or more goals, got {raw!r}",
                          'write e.g. [["G5", "G6"]]')

@@ -1,0 +1,248 @@
+"""The H-GRAIL agent spine (SPEC §2, §5): ``run_epoch`` and ``run_trial`` call the components in paper order.
+
+One epoch = one attempt at a top goal (competence) or one discovery episode, at most
+``max_trials_per_epoch`` trials, starting with a full reset; between trials a partial reset moves the
+arm and keeps the objects. One trial = one attempt at one sub-goal by its expert, ending when the
+goal-flag state changes, at an anti-trace, or after ``max_trial_steps`` steps.
+
+The agent sees only observations and actions (``perception``, ``image``): never ``info``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from ..config import AgentConfig
+from ..seeding import Rngs
+from . import goal_matching
+from .competence import Competence
+from .experts import UtilityModel, WorldModel, brownian, candidate_actions, novelty
+from .goal_discovery import GoalRepresentationMap, detect
+from .goal_selector import GoalSelector
+from .motivation_selector import COMPETENCE, DISCOVERY, MotivationSelector
+from .state_selector import StateSelector
+from .subgoal_selector import SubGoalSelector
+
+__all__ = ["HGrailAgent", "EpochRecord", "TrialRecord", "Discovery"]
+
+
+@dataclass(frozen=True)
+class Discovery:
+    """A new GR-M unit: which goal, in which epoch, at which env step (counted by the agent)."""
+
+    goal: int
+    epoch: int
+    step: int
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """What one trial did."""
+
+    subgoal: int | None  #: None for a novelty-exploration trial
+    start: int  #: goal-flag state at the start
+    end: int  #: goal-flag state at the end
+    attempt: float  #: 1.0 reached in control, 0.5 reached while exploring, 0 failed
+    steps: int
+
+
+@dataclass
+class EpochRecord:
+    """What one epoch did."""
+
+    epoch: int
+    motivation: str
+    goal: int | None  #: top goal (None in discovery epochs)
+    start_state: int = 0  #: the State Selector's choice in discovery epochs
+    trials: list[TrialRecord] = field(default_factory=list)
+    discoveries: list[Discovery] = field(default_factory=list)
+    success: bool = False
+
+    @property
+    def steps(self) -> int:
+        return sum(t.steps for t in self.trials)
+
+
+class HGrailAgent:
+    """H-GRAIL (and, by its switches, S-GD and Rnd-GD).
+
+    Parameters
+    ----------
+    config
+        The agent configuration (a system preset plus overrides).
+    observation_space, action_space
+        The env's spaces: a ``Dict(perception, image)`` and a ``Box``.
+    rngs
+        One generator per component.
+    """
+
+    def __init__(self, config: AgentConfig, observation_space: gym.spaces.Dict, action_space: gym.spaces.Box,
+                 rngs: Rngs) -> None:
+        self.config = config
+        self.rngs = rngs
+        self.n_obs = int(observation_space["perception"].shape[0])
+        self.low = np.asarray(action_space.low, dtype=np.float64)
+        self.high = np.asarray(action_space.high, dtype=np.float64)
+        self.grm = GoalRepresentationMap()
+        self.competence = Competence(config.competence)
+        self.motivation_selector = MotivationSelector(config.motivation_selector)
+        self.goal_selector = GoalSelector(config.goal_selector)
+        self.subgoal_selector = SubGoalSelector(config.subgoal_selector)
+        self.state_selector = StateSelector()
+        self.world_model = WorldModel(self.n_obs, self.low.size, config.experts.world_model_ridge,
+                                      config.experts.world_model_refit)
+        self.utilities: list[UtilityModel] = []
+        self.learning = True
+        self.steps = 0
+        self.epoch = 0
+        self.flags = 0
+        self._discoveries: list[Discovery] = []
+
+    # ============================================================================================
+    def run_epoch(self, env: gym.Env, epoch: int, top: int | None = None) -> EpochRecord:
+        """One epoch; ``top`` forces the top goal (evaluation), otherwise the selectors choose."""
+        cfg, rngs = self.config, self.rngs
+        self.epoch, self._discoveries = epoch, []
+        self._observe(env.reset()[0], reset=True)
+        # 1. Motivation Selector: discovery or competence (Rnd-GD: always competence).
+        if top is not None:
+            motivation = COMPETENCE
+        elif cfg.use_motivation_selector:
+            motivation = self.motivation_selector.select(self.goal_selector.values, rngs.motivation)
+        else:
+            motivation = COMPETENCE if len(self.grm) else DISCOVERY
+        if motivation == DISCOVERY:
+            return self._discovery_epoch(env, epoch)
+        # 2. Goal Selector: the top goal.
+        if top is None:
+            top = self.goal_selector.select(rngs.goal)
+        record = EpochRecord(epoch, motivation, top)
+        for trial in range(cfg.max_trials_per_epoch):
+            if trial:
+                self._observe(env.reset(options={"partial": True})[0], reset=True)
+            # 3. Sub-Goal Selector: which goal to attempt from here; 4. its expert acts.
+            subgoal = self.subgoal_selector.select(top, self.flags, self.competence.competence(top), rngs.subgoal)
+            record.trials.append(self.run_trial(env, subgoal, top))
+            if self.flags >> top & 1:
+                record.success = True
+                break
+        if self.learning:
+            self.goal_selector.update(top, self.competence.improvement(top))
+        record.discoveries = self._discoveries
+        return record
+
+    def _discovery_epoch(self, env: gym.Env, epoch: int) -> EpochRecord:
+        """Return to a state chosen by the State Selector (H-GRAIL), then explore by novelty."""
+        cfg = self.config
+        start = self.state_selector.select(self.rngs.state) if cfg.use_state_selector else 0
+        record = EpochRecord(epoch, DISCOVERY, None, start_state=start)
+        for trial in range(cfg.max_trials_per_epoch):
+            if trial:
+                self._observe(env.reset(options={"partial": True})[0], reset=True)
+            missing = start & ~self.flags
+            if missing:  # first return: pursue the lowest missing goal of the start state with the skills
+                goal = (missing & -missing).bit_length() - 1
+                competence = self.competence.competence(goal)
+                subgoal = self.subgoal_selector.select(goal, self.flags, competence, self.rngs.subgoal)
+                record.trials.append(self.run_trial(env, subgoal, goal))
+            else:  # then explore
+                record.trials.append(self.run_trial(env, None, None))
+        record.discoveries = self._discoveries
+        if self.learning:
+            self.motivation_selector.update(len(record.discoveries))
+            if cfg.use_state_selector:
+                self.state_selector.update(start, len(record.discoveries))
+        return record
+
+    # ============================================================================================
+    def run_trial(self, env: gym.Env, subgoal: int | None, top: int | None) -> TrialRecord:
+        """One attempt at ``subgoal`` (None: novelty exploration) within top goal ``top``'s epoch."""
+        cfg = self.config.experts
+        start = self.flags
+        visited = np.empty((cfg.novelty_memory, self.n_obs))
+        trace: list[NDArray[np.float64]] = [self.x]
+        in_control, had_control, control_steps, prev_u = False, False, 0, -np.inf
+        move, hold = self.low * 0, 0
+        for step in range(self.config.max_trial_steps):
+            visited[step % cfg.novelty_memory] = self.x
+            # 1. Act: the expert's best candidate, or the most novel one (Brownian when frozen).
+            candidates = candidate_actions(cfg.n_candidates, self.low, self.high, self.rngs.expert)
+            predicted = self.world_model.predict(self.x, candidates)
+            u = self.utilities[subgoal](predicted) if subgoal is not None else np.zeros(len(candidates))
+            best = int(np.argmax(u))
+            in_control = bool(u[best] >= cfg.certainty_threshold)
+            if in_control:
+                action = candidates[best]
+            elif self.learning:
+                action = candidates[int(np.argmax(novelty(predicted, visited[: min(step + 1, cfg.novelty_memory)])))]
+            else:
+                move, hold = brownian(move, hold, self.low, self.high, self.rngs.expert)
+                action = move
+            x_before = self.x
+            obs = env.step(action.astype(np.float32))[0]
+            self.steps += 1
+            # 2. Perceive: discover new goals, recompute the goal flags.
+            self._observe(obs)
+            if self.learning:
+                self.world_model.learn(x_before, action, self.x)
+            trace.append(self.x)
+            if self.flags != start:
+                break
+            # 3. Anti-trace: in control and the utility stopped growing.
+            control_steps = control_steps + 1 if in_control else 0
+            had_control |= in_control
+            if control_steps > cfg.anti_trace_steps and u[best] <= prev_u:
+                break
+            prev_u = u[best] if in_control else -np.inf
+        reached = subgoal is not None and bool(self.flags >> subgoal & 1)
+        attempt = (1.0 if in_control else 0.5) if reached else 0.0
+        if self.learning:
+            self._learn(start, subgoal, top, attempt, trace, had_control or in_control)
+        return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
+
+    # ============================================================================================
+    def _learn(self, start: int, subgoal: int | None, top: int | None, attempt: float,
+               trace: list[NDArray[np.float64]], had_control: bool) -> None:
+        """Update the experts, competence, the Sub-Goal and Goal Selectors, and the archive."""
+        cfg = self.config.experts
+        recent = np.array(trace[-cfg.trace_length:])
+        labels = 1.0 - np.arange(len(recent))[::-1] / cfg.trace_length
+        newly = self.flags & ~start
+        for g in range(len(self.grm)):
+            if newly >> g & 1:
+                self.utilities[g].add(recent, labels)
+                self.utilities[g].train(self.rngs.expert)
+        if subgoal is not None and attempt == 0.0 and had_control:
+            self.utilities[subgoal].add(recent, np.zeros(len(recent)))
+            self.utilities[subgoal].train(self.rngs.expert)
+        if subgoal is not None and self.competence.update(subgoal, start, attempt):
+            self.subgoal_selector.update(top if top is not None else subgoal, start, subgoal, attempt, self.flags)
+            self.goal_selector.update(subgoal, self.competence.improvement(subgoal))
+        self.state_selector.add(self.flags)
+
+    def _observe(self, obs: dict[str, NDArray], reset: bool = False) -> None:
+        """Take in an observation; compare frames within a trial only, never across a reset."""
+        frame = obs["image"]
+        self.x = np.asarray(obs["perception"], dtype=np.float64)
+        if reset:
+            self.flags = goal_matching.flags(frame, self.grm.goals, self.config.goal_matching)
+        else:
+            change = detect(self._frame, frame, self.config.goal_discovery)
+            if change is not None:
+                if self.learning and goal_matching.same_goal(change, self.grm.goals, frame,
+                                                             self.config.goal_matching) is None:
+                    self._add_goal(change)
+                self.flags = goal_matching.flags(frame, self.grm.goals, self.config.goal_matching)
+        self._frame = frame
+
+    def _add_goal(self, change) -> None:
+        goal = self.grm.add(change, self.epoch)
+        self.competence.add_goal()
+        self.goal_selector.add_goal()
+        self.subgoal_selector.add_goal()
+        self.utilities.append(UtilityModel(self.n_obs, self.config.experts, self.rngs.init))
+        self._discoveries.append(Discovery(goal, self.epoch, self.steps))

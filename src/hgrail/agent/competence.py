@@ -1,0 +1,80 @@
+"""Competence and competence-based intrinsic motivation (CB-IM), SPEC §5.3.
+
+C_g is the mean of the last ``2 * PT`` attempt outcomes of goal g (the buffer starts as [0]);
+the improvement is ``ir_g = max(0, mean(newest half) - mean(oldest half))``. A failure is not counted
+when the trial started from a goal-flag state in which g has never been reached: the goal may be
+impossible from there (a missing precondition, a vanished object), and counting it would poison C_g.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["CompetenceConfig", "Competence", "competence_improvement"]
+
+
+@dataclass(frozen=True)
+class CompetenceConfig:
+    """Competence buffers."""
+
+    window: int = 20
+    """Outcomes kept per goal (2 * PT, PT = 10)."""
+
+    def __post_init__(self) -> None:
+        if self.window < 2:
+            raise ValueError(f"competence.window must be >= 2, got {self.window}")
+
+
+def competence_improvement(buffer: list[float]) -> float:
+    """``max(0, mean(newest half) - mean(oldest half))`` of an outcome buffer (oldest first).
+
+    Examples
+    --------
+    >>> competence_improvement([0.0, 0.0, 1.0, 1.0])
+    1.0
+    >>> competence_improvement([1.0, 0.0])
+    0.0
+    """
+    if len(buffer) < 2:
+        return 0.0
+    half = len(buffer) // 2
+    return max(0.0, float(np.mean(buffer[-half:]) - np.mean(buffer[:-half])))
+
+
+@dataclass
+class Competence:
+    """Outcome buffers of every known goal, plus where each goal has been reached from."""
+
+    config: CompetenceConfig = field(default_factory=CompetenceConfig)
+    buffers: list[list[float]] = field(default_factory=list)
+    reached_from: list[set[int]] = field(default_factory=list)
+
+    def add_goal(self) -> None:
+        """Start the buffer of a new goal as [0]."""
+        self.buffers.append([0.0])
+        self.reached_from.append(set())
+
+    def counts(self, goal: int, start: int, outcome: float) -> bool:
+        """Whether an outcome from ``start`` counts (the "never reached from here" rule)."""
+        return outcome > 0 or start in self.reached_from[goal]
+
+    def update(self, goal: int, start: int, outcome: float) -> bool:
+        """Record an attempt outcome of ``goal`` from flag state ``start``; return whether it counted."""
+        if outcome > 0:
+            self.reached_from[goal].add(start)
+        elif start not in self.reached_from[goal]:
+            return False
+        buffer = self.buffers[goal]
+        buffer.append(outcome)
+        del buffer[: max(0, len(buffer) - self.config.window)]
+        return True
+
+    def competence(self, goal: int) -> float:
+        """C_g, the mean of the buffer."""
+        return float(np.mean(self.buffers[goal]))
+
+    def improvement(self, goal: int) -> float:
+        """ir_g, the CB-IM signal."""
+        return competence_improvement(self.buffers[goal])

@@ -1,0 +1,167 @@
+"""Experts (SPEC §5.7): one deliberative skill per goal, as in the authors' MDB/MotivEn lineage.
+
+A shared **world model** predicts the next perception for a candidate action; each goal's **utility
+model** U_g (a small MLP, perception -> [0, 1]) scores predicted perceptions by how likely they lead to
+g. At each step the expert samples ``n_candidates`` actions and takes the best; it is *in control*
+when the best U_g reaches ``certainty_threshold``, otherwise it explores by novelty (the candidate whose
+predicted perception is farthest from the trial's states, mean distance^0.5). An anti-trace (in control
+for more than 2 steps and U_g did not increase) ends the trial as a failure.
+
+All maths is plain numpy: tiny MLPs are 4-7x faster per call in numpy than in torch on this machine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["ExpertConfig", "WorldModel", "UtilityModel", "candidate_actions", "novelty", "brownian"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """Experts, utility models and the world model."""
+
+    n_candidates: int = 20
+    """Candidate actions evaluated per step."""
+    certainty_threshold: float = 0.1
+    """Smallest best U_g for the expert to be in control."""
+    trace_length: int = 15
+    """Steps before a success that get a label, 1 - k / trace_length."""
+    novelty_memory: int = 200
+    """States of the trial kept for novelty search."""
+    anti_trace_steps: int = 2
+    """Steps in control after which a non-increasing U_g ends the trial."""
+    hidden: int = 32
+    """Hidden units of the utility MLP."""
+    learning_rate: float = 0.5
+    """SGD step of the utility MLP."""
+    train_batches: int = 16
+    """Minibatches of 32 per training call (once per trial)."""
+    buffer_size: int = 4000
+    """Labelled perceptions kept per goal."""
+    world_model_ridge: float = 1e-3
+    """Ridge term of the linear world model."""
+    world_model_refit: int = 64
+    """Transitions between refits of the world model."""
+
+    def __post_init__(self) -> None:
+        if self.n_candidates < 1 or not 0 < self.certainty_threshold < 1 or self.trace_length < 1:
+            raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1")
+        if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1:
+            raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1")
+
+
+def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator) -> Array:
+    """``n`` random actions: uniform in the box for one dimension; with several, full-speed
+    directions uniform on the unit sphere (our choice: the paper's moves have a fixed length)."""
+    if low.size == 1:
+        return rng.uniform(low[0], high[0], (n, 1))
+    actions = rng.standard_normal((n, low.size))
+    actions /= np.sqrt((actions * actions).sum(1))[:, None] + 1e-12
+    return actions
+
+
+def novelty(predicted: Array, visited: Array) -> Array:
+    """Mean of distance^0.5 from each predicted perception (rows) to the visited ones."""
+    d2 = (predicted**2).sum(1)[:, None] + (visited**2).sum(1)[None, :] - 2.0 * predicted @ visited.T
+    return np.sqrt(np.sqrt(np.maximum(d2, 0.0))).mean(axis=1)
+
+
+def brownian(previous: Array, steps_left: int, low: Array, high: Array,
+             rng: np.random.Generator) -> tuple[Array, int]:
+    """Evaluation-time intrinsic move: keep going, with a new random heading every 1-3 steps."""
+    if steps_left > 0:
+        return previous, steps_left - 1
+    return candidate_actions(1, low, high, rng)[0], int(rng.integers(0, 3))
+
+
+class WorldModel:
+    """Linear model of the perception change, ``x' - x = W [x, a, 1]``, fitted by ridge regression.
+
+    The kinematic part of a perception (object minus end effector) changes linearly with a full-speed
+    action, so a linear model learns it from a few hundred transitions; it is refitted from running
+    normal equations every ``refit`` transitions.
+    """
+
+    def __init__(self, n_obs: int, n_act: int, ridge: float, refit: int) -> None:
+        n = n_obs + n_act + 1
+        self._xtx = np.eye(n) * ridge
+        self._xty = np.zeros((n, n_obs))
+        self.weights = np.zeros((n, n_obs))
+        self._refit, self._pending = refit, 0
+
+    def learn(self, x: Array, a: Array, x_next: Array) -> None:
+        """Add one transition."""
+        f = np.concatenate((x, a, (1.0,)))
+        self._xtx += np.outer(f, f)
+        self._xty += np.outer(f, x_next - x)
+        self._pending += 1
+        if self._pending >= self._refit:
+            self.weights = np.linalg.solve(self._xtx, self._xty)
+            self._pending = 0
+
+    def predict(self, x: Array, actions: Array) -> Array:
+        """Predicted next perceptions, one row per candidate action."""
+        w = self.weights
+        n_obs = x.size
+        base = x + x @ w[:n_obs] + w[-1]
+        return base + actions @ w[n_obs:-1]
+
+
+class UtilityModel:
+    """U_g: perception -> probability of reaching goal g; a one-hidden-layer MLP trained by SGD."""
+
+    def __init__(self, n_obs: int, config: ExpertConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.w1 = rng.normal(0.0, 1.0 / np.sqrt(n_obs), (n_obs, config.hidden))
+        self.b1 = np.zeros(config.hidden)
+        self.w2 = rng.normal(0.0, 1.0 / np.sqrt(config.hidden), config.hidden)
+        self.b2 = -2.0  # start pessimistic: U ~ 0.12, below certainty for most states after the first data
+        self._x = np.zeros((config.buffer_size, n_obs))
+        self._y = np.zeros(config.buffer_size)
+        self._n = 0
+        self.trained = False
+
+    def __call__(self, x: Array) -> Array:
+        """U_g for each row of ``x``."""
+        if not self.trained:
+            return np.zeros(len(x))
+        z = np.tanh(x @ self.w1 + self.b1) @ self.w2 + self.b2
+        return 1.0 / (1.0 + np.exp(-z))
+
+    def add(self, states: Array, labels: Array) -> None:
+        """Store labelled perceptions (a ring buffer)."""
+        for x, y in zip(states, labels):
+            i = self._n % self.config.buffer_size
+            self._x[i], self._y[i] = x, y
+            self._n += 1
+
+    def train(self, rng: np.random.Generator) -> float:
+        """A few SGD minibatches of binary cross-entropy on soft labels; returns the last loss."""
+        size = min(self._n, self.config.buffer_size)
+        if size == 0 or not self._y[:size].any():
+            return 0.0  # nothing positive yet: U stays 0 and the expert explores
+        self.trained = True
+        loss = 0.0
+        for _ in range(self.config.train_batches):
+            idx = rng.integers(0, size, min(32, size))
+            loss = self._sgd_step(self._x[idx], self._y[idx])
+        return loss
+
+    def _sgd_step(self, x: Array, y: Array) -> float:
+        h = np.tanh(x @ self.w1 + self.b1)
+        p = 1.0 / (1.0 + np.exp(-(h @ self.w2 + self.b2)))
+        g = (p - y) / len(y)  # d(BCE)/dz for a sigmoid output
+        gh = np.outer(g, self.w2) * (1.0 - h * h)
+        lr = self.config.learning_rate
+        self.w2 -= lr * h.T @ g
+        self.b2 -= lr * g.sum()
+        self.w1 -= lr * x.T @ gh
+        self.b1 -= lr * gh.sum(0)
+        eps = 1e-9
+        return float(-(y * np.log(p + eps) + (1 - y) * np.log(1 - p + eps)).mean())

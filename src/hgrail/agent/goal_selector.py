@@ -1,0 +1,53 @@
+"""Goal Selector (SPEC §5.5): a softmax bandit over known goals, valued by competence improvement.
+
+``q_g <- q_g + beta (ir_g - q_g)``; ``P(g) = softmax(q_g / tau)``. Ablation ``mode = "random"`` picks
+uniformly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .softmax import sample_softmax
+
+__all__ = ["GoalSelectorConfig", "GoalSelector"]
+
+
+@dataclass(frozen=True)
+class GoalSelectorConfig:
+    """Goal Selector bandit."""
+
+    beta: float = 0.3
+    """Learning rate of the goal values."""
+    tau: float = 0.02
+    """Softmax temperature."""
+    mode: str = "softmax"
+    """softmax (H-GRAIL) or random (ablation)."""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.beta <= 1 or self.tau <= 0 or self.mode not in ("softmax", "random"):
+            raise ValueError("goal_selector: beta in (0, 1], tau > 0, mode softmax|random")
+
+
+@dataclass
+class GoalSelector:
+    """Values q_g of the known goals."""
+
+    config: GoalSelectorConfig = field(default_factory=GoalSelectorConfig)
+    values: list[float] = field(default_factory=list)
+
+    def add_goal(self) -> None:
+        """A new arm, valued 0."""
+        self.values.append(0.0)
+
+    def select(self, rng: np.random.Generator) -> int:
+        """The epoch's top goal."""
+        if self.config.mode == "random":
+            return int(rng.integers(len(self.values)))
+        return sample_softmax(self.values, self.config.tau, rng)
+
+    def update(self, goal: int, improvement: float) -> None:
+        """Move q_g toward the goal's current competence improvement."""
+        self.values[goal] += self.config.beta * (improvement - self.values[goal])

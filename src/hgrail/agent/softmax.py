@@ -1,0 +1,29 @@
+"""Numerically safe softmax choice, shared by every selector of H-GRAIL (SPEC §5)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["softmax", "sample_softmax"]
+
+
+def softmax(values: ArrayLike, tau: float) -> NDArray[np.float64]:
+    """Boltzmann probabilities ``exp(v / tau) / sum``, computed after subtracting the max.
+
+    Examples
+    --------
+    >>> softmax([1000.0, 1000.0], 0.01).tolist()
+    [0.5, 0.5]
+    """
+    if tau <= 0:
+        raise ValueError(f"temperature must be positive, got {tau}")
+    z = np.asarray(values, dtype=np.float64) / tau
+    z = np.exp(z - z.max())
+    return z / z.sum()
+
+
+def sample_softmax(values: ArrayLike, tau: float, rng: np.random.Generator) -> int:
+    """Index drawn with :func:`softmax` probabilities."""
+    p = softmax(values, tau)
+    return int(min(np.searchsorted(np.cumsum(p), rng.random() * p.sum(), side="right"), len(p) - 1))

@@ -1,0 +1,123 @@
+"""Sub-Goal Selector (SPEC §5.6): one tabular Q-learner per top goal over goal-flag states.
+
+A flag state is the bitmask of the known goals that hold (bit g set when goal g is achieved), so a
+newly discovered goal (false everywhere it was never seen) leaves every existing state unchanged.
+Actions in a state are the known goals not achieved there, the top goal included ("try it directly").
+
+After each trial: ``Q_g[s, k] += alpha (r + gamma max_k' Q_g[s', k'] - Q_g[s, k])`` with
+``r = [top goal achieved] * attempt``; no bootstrap once the top goal holds. Selection is a softmax
+whose temperature follows the top goal's competence (ICDL 2022, self-regulated exploration):
+``tau = tau_min + (1 - C_g)(tau_max - tau_min)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .softmax import sample_softmax
+
+__all__ = ["SubGoalSelectorConfig", "SubGoalSelector", "temperature", "q_update", "greedy_chain"]
+
+
+@dataclass(frozen=True)
+class SubGoalSelectorConfig:
+    """Sub-Goal Selector Q-learning."""
+
+    alpha: float = 0.1
+    """Q-learning rate."""
+    gamma: float = 0.6
+    """Discount."""
+    tau_min: float = 0.01
+    """Temperature at full competence."""
+    tau_max: float = 0.6
+    """Temperature at zero competence."""
+    mode: str = "modulated"
+    """modulated (H-GRAIL), fixed (ablation: tau = tau_fixed) or flat (ablation: always the top goal)."""
+    tau_fixed: float = 0.1
+    """Temperature of the fixed-temperature ablation."""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in ("modulated", "fixed", "flat"):
+            raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
+        if not 0 < self.tau_min <= self.tau_max or self.tau_fixed <= 0:
+            raise ValueError("subgoal_selector: need 0 < tau_min <= tau_max and tau_fixed > 0")
+
+
+def temperature(competence: float, tau_min: float, tau_max: float) -> float:
+    """``tau_min + (1 - C)(tau_max - tau_min)``.
+
+    Examples
+    --------
+    >>> round(temperature(0.5, 0.01, 0.6), 3)
+    0.305
+    """
+    return tau_min + (1.0 - competence) * (tau_max - tau_min)
+
+
+def q_update(q: float, reward: float, next_max: float, alpha: float, gamma: float) -> float:
+    """One Q-learning step toward ``reward + gamma * next_max``."""
+    return q + alpha * (reward + gamma * next_max - q)
+
+
+def available(state: int, n_goals: int) -> list[int]:
+    """Goals not achieved in ``state``."""
+    return [k for k in range(n_goals) if not state >> k & 1]
+
+
+@dataclass
+class SubGoalSelector:
+    """Q-tables ``q[(top goal, state)] -> values over goals``, created on first visit."""
+
+    config: SubGoalSelectorConfig = field(default_factory=SubGoalSelectorConfig)
+    n_goals: int = 0
+    q: dict[tuple[int, int], NDArray[np.float64]] = field(default_factory=dict)
+
+    def add_goal(self) -> None:
+        """Every table grows by one action, valued 0."""
+        self.n_goals += 1
+
+    def row(self, top: int, state: int) -> NDArray[np.float64]:
+        """Q-values of all goals in ``state`` for top goal ``top`` (grown to the known goals)."""
+        row = self.q.get((top, state))
+        if row is None or len(row) < self.n_goals:
+            grown = np.zeros(self.n_goals)
+            if row is not None:
+                grown[: len(row)] = row
+            self.q[(top, state)] = row = grown
+        return row
+
+    def select(self, top: int, state: int, competence: float, rng: np.random.Generator) -> int:
+        """The sub-goal to attempt from ``state``."""
+        if self.config.mode == "flat":
+            return top
+        actions = available(state, self.n_goals)
+        values = self.row(top, state)[actions]
+        return actions[sample_softmax(values, self.tau(competence), rng)]
+
+    def tau(self, competence: float) -> float:
+        """Selection temperature for a top goal of competence ``competence``."""
+        c = self.config
+        return c.tau_fixed if c.mode == "fixed" else temperature(competence, c.tau_min, c.tau_max)
+
+    def update(self, top: int, state: int, subgoal: int, attempt: float, next_state: int) -> None:
+        """Learn from one trial: ``state --subgoal--> next_state`` with outcome ``attempt``."""
+        done = bool(next_state >> top & 1)
+        reward = attempt if done else 0.0
+        nxt = available(next_state, self.n_goals)
+        next_max = 0.0 if done or not nxt else float(self.row(top, next_state)[nxt].max())
+        row = self.row(top, state)
+        row[subgoal] = q_update(row[subgoal], reward, next_max, self.config.alpha, self.config.gamma)
+
+
+def greedy_chain(selector: SubGoalSelector, top: int, max_len: int = 8) -> list[int]:
+    """The learned curriculum of ``top``: greedy sub-goals from the all-false state, assuming each succeeds."""
+    state, chain = 0, []
+    while not state >> top & 1 and len(chain) < max_len:
+        actions = available(state, selector.n_goals)
+        k = actions[int(np.argmax(selector.row(top, state)[actions]))]
+        chain.append(k)
+        state |= 1 << k
+    return chain

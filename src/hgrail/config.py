@@ -1,0 +1,146 @@
+"""Typed configuration: one frozen dataclass per component, composed here, with ``--set`` overrides.
+
+The three systems of SPEC §6 and the ablations are presets of the same :class:`AgentConfig`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import types
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+from .agent.competence import CompetenceConfig
+from .agent.experts import ExpertConfig
+from .agent.goal_discovery import GoalDiscoveryConfig
+from .agent.goal_matching import GoalMatchingConfig
+from .agent.goal_selector import GoalSelectorConfig
+from .agent.motivation_selector import MotivationSelectorConfig
+from .agent.subgoal_selector import SubGoalSelectorConfig
+
+__all__ = ["AgentConfig", "ExperimentConfig", "SYSTEMS", "system_config", "apply_overrides", "ConfigError"]
+
+
+class ConfigError(ValueError):
+    """A configuration value that cannot be used."""
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """The whole agent; the switches select the system (SPEC §6)."""
+
+    use_motivation_selector: bool = True
+    """Choose discovery vs competence each epoch (off: every epoch is a competence epoch)."""
+    use_state_selector: bool = True
+    """Start discovery epochs from archived states (off: from the full reset)."""
+    max_trial_steps: int = 70
+    """Steps per trial."""
+    max_trials_per_epoch: int = 8
+    """Trials per epoch."""
+    goal_discovery: GoalDiscoveryConfig = field(default_factory=GoalDiscoveryConfig)
+    goal_matching: GoalMatchingConfig = field(default_factory=GoalMatchingConfig)
+    competence: CompetenceConfig = field(default_factory=CompetenceConfig)
+    motivation_selector: MotivationSelectorConfig = field(default_factory=MotivationSelectorConfig)
+    goal_selector: GoalSelectorConfig = field(default_factory=GoalSelectorConfig)
+    subgoal_selector: SubGoalSelectorConfig = field(default_factory=SubGoalSelectorConfig)
+    experts: ExpertConfig = field(default_factory=ExpertConfig)
+
+    def __post_init__(self) -> None:
+        if self.max_trial_steps < 1 or self.max_trials_per_epoch < 1:
+            raise ConfigError("max_trial_steps and max_trials_per_epoch must be >= 1")
+
+
+SYSTEMS: dict[str, dict[str, Any]] = {
+    "hgrail": {},
+    "s-gd": {"use_state_selector": False},
+    "rnd-gd": {"use_motivation_selector": False, "use_state_selector": False},
+    # ablations beyond the paper
+    "hgrail-fixed-temperature": {"subgoal_selector.mode": "fixed"},
+    "hgrail-flat": {"subgoal_selector.mode": "flat"},
+    "hgrail-random-goal": {"goal_selector.mode": "random"},
+}
+
+
+def system_config(name: str) -> AgentConfig:
+    """The agent configuration of a named system."""
+    if name not in SYSTEMS:
+        raise ConfigError(f"unknown system {name!r}; use one of {', '.join(SYSTEMS)}")
+    return apply_overrides(AgentConfig(), {k: v for k, v in SYSTEMS[name].items()})
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One run: a system on a scenario with a seed."""
+
+    scenario: str = "rldm2025-tabletop"
+    """Built-in scenario name or TOML path."""
+    system: str = "hgrail"
+    """hgrail, s-gd, rnd-gd or an ablation."""
+    seed: int = 0
+    """Root seed; every component's generator is spawned from it."""
+    epochs: int = 0
+    """Run length; 0 takes the scenario's."""
+    eval_every: int = 50
+    """Epochs between evaluations (SPEC §7)."""
+    eval_epochs: int = 10
+    """Test epochs per ground-truth goal in an evaluation."""
+    image_noise: float = 0.0
+    """Gaussian pixel noise of the camera (0-255)."""
+    agent: AgentConfig = field(default_factory=AgentConfig)
+
+    def __post_init__(self) -> None:
+        if self.epochs < 0 or self.eval_every < 1 or self.eval_epochs < 1 or self.image_noise < 0:
+            raise ConfigError("epochs must be > 0 (or 0 for the scenario's), eval_every and eval_epochs >= 1, "
+                              "image_noise >= 0")
+
+    def to_json(self) -> str:
+        """The resolved configuration as JSON (``config.json``)."""
+        return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True)
+
+
+def _convert(value: Any, kind: Any, key: str) -> Any:
+    if isinstance(kind, str):  # postponed annotations
+        kind = {"int": int, "float": float, "bool": bool, "str": str}.get(kind, kind)
+    if not isinstance(value, str):
+        return value
+    try:
+        if kind is bool:
+            if value.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError
+            return value.lower() in ("true", "1", "yes")
+        if kind in (int, float, str):
+            return kind(value)
+    except ValueError:
+        raise ConfigError(f"--set {key}={value}: expected a {kind.__name__}") from None
+    raise ConfigError(f"--set {key}: is a group of settings, not a value; set one of its fields")
+
+
+def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
+    """A copy of ``config`` with dotted ``key -> value`` overrides (values may be strings, as on the CLI)."""
+    for key, value in overrides.items():
+        config = _set(config, key.split("."), value, key)
+    return config
+
+
+def _set(config: Any, path: list[str], value: Any, key: str) -> Any:
+    fields = {f.name: f for f in dataclasses.fields(config)}
+    name = path[0]
+    if name not in fields:
+        raise ConfigError(f"--set {key}: unknown setting {name!r}; use one of {', '.join(fields)}")
+    current = getattr(config, name)
+    if len(path) > 1:
+        if not dataclasses.is_dataclass(current):
+            raise ConfigError(f"--set {key}: {name!r} has no sub-settings")
+        new = _set(current, path[1:], value, key)
+    else:
+        hints = typing.get_type_hints(type(config))
+        kind = hints[name]
+        if isinstance(kind, types.UnionType) or dataclasses.is_dataclass(current):
+            kind = type(current)
+        new = _convert(value, kind, key)
+    try:
+        return dataclasses.replace(config, **{name: new})
+    except (ValueError, TypeError) as err:
+        raise ConfigError(f"--set {key}: {err}") from None

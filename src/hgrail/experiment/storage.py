@@ -1,0 +1,57 @@
+"""The run folder (SPEC §7): ``config.json``, ``meta.json`` and the three Parquet tables.
+
+Files are written to a temporary name and renamed, so a folder never holds a half-written table.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..config import ExperimentConfig
+from .driver import RunResult
+
+__all__ = ["write_run", "TABLES"]
+
+TABLES = {
+    "epochs": ["epoch", "phase", "motivation", "goal", "start_state", "trials", "success", "steps", "discovered"],
+    "events": ["epoch", "kind", "goal", "ground_truth", "motivation", "phase"],
+    "evaluation": ["epoch", "phase", "goal", "agent_goal", "score"],
+}
+
+
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def write_table(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
+    """One Parquet table; columns in a fixed order, so equal rows give equal bytes."""
+    table = pa.table({c: [r[c] for r in rows] for c in columns}) if rows else pa.table({c: [] for c in columns})
+    _atomic_write(path, lambda p: pq.write_table(table, p, compression="zstd"))
+
+
+def write_run(out: Path, config: ExperimentConfig, result: RunResult) -> None:
+    """Write the run folder ``out`` (created if needed)."""
+    from .. import __version__
+
+    out.mkdir(parents=True, exist_ok=True)
+    _atomic_write(out / "config.json", lambda p: p.write_text(config.to_json() + "\n"))
+    for name, columns in TABLES.items():
+        write_table(out / f"{name}.parquet", getattr(result, name), columns)
+    meta = {
+        "hgrail": __version__, "python": sys.version.split()[0], "numpy": np.__version__,
+        "pyarrow": pa.__version__, "platform": platform.platform(), "seed": config.seed,
+        "wall_time_s": round(result.wall_time, 3), "env_steps": result.env_steps,
+        "goal_map": {str(k): v for k, v in sorted(result.goal_map.items())},
+    }
+    _atomic_write(out / "meta.json", lambda p: p.write_text(json.dumps(meta, indent=2) + "\n"))
