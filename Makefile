@@ -1,10 +1,10 @@
 # Two entry points for a fresh machine; each builds its own virtual environment.
-#   make run   install and run the main job
+#   make run   install and run the main job: one H-GRAIL run on the default scenario, with a summary
 #   make test  install with the test extras and run the test suite
 PYTHON ?= python3
 RUN_VENV := .venv-run
 TEST_VENV := .venv-test
-OUT ?= runs/demo
+OUT ?= runs/hgrail-seed0
 
 .PHONY: run test lint clean
 
@@ -21,7 +21,7 @@ $(TEST_VENV)/.installed: pyproject.toml
 	touch $@
 
 run: $(RUN_VENV)/.installed
-	$(RUN_VENV)/bin/hgrail demo --out $(OUT) --overwrite
+	$(RUN_VENV)/bin/hgrail run --scenario rldm2025-tabletop --system hgrail --seed 0 --out $(OUT) --overwrite
 
 test: $(TEST_VENV)/.installed
 	$(TEST_VENV)/bin/python -m pytest

@@ -133,13 +133,17 @@ def _run(args: argparse.Namespace) -> int:
     if out.exists() and any(out.iterdir()) and not args.overwrite:
         raise UsageError(f"{out} already holds files; choose another --out or pass --overwrite")
 
+    live = sys.stderr.isatty()  # a live line on a terminal, a plain log line every 100 epochs otherwise
+
     def progress(p: dict) -> None:
-        if not args.quiet and (p["epoch"] % 10 == 0 or p["epoch"] == p["epochs"]):
-            print(f"\repoch {p['epoch']:5d}/{p['epochs']}  goals {p['goals']:2d}  discovery share "
-                  f"{p['discovery_share']:.2f}  competence {p['competence']:.2f}", end="", file=sys.stderr, flush=True)
+        if args.quiet or p["epoch"] % (10 if live else 100) and p["epoch"] != p["epochs"]:
+            return
+        line = (f"epoch {p['epoch']:5d}/{p['epochs']}  goals {p['goals']:2d}  discovery share "
+                f"{p['discovery_share']:.2f}  competence {p['competence']:.2f}")
+        print(f"\r{line}" if live else line, end="" if live else "\n", file=sys.stderr, flush=True)
 
     result = run_experiment(config, progress)
-    if not args.quiet:
+    if live and not args.quiet:
         print(file=sys.stderr)
     write_run(out, config, result)
     print(summary(config, result))
@@ -148,19 +152,28 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def summary(config: ExperimentConfig, result) -> str:
-    """A few lines on a finished run: discoveries and the competence at each phase's end."""
-    found = {}
+    """A finished run in a few lines: per ground-truth goal, its discovery epoch and its test score at
+    the last evaluation of each phase; then the mean competence over the discoverable goals."""
+    found: dict[str, int] = {}
     for e in result.events:
-        if e["kind"] == "discovery" and e["ground_truth"] and e["ground_truth"] not in found:
-            found[e["ground_truth"]] = e["epoch"]
-    lines = [f"{config.system} on {config.scenario}, seed {config.seed}: {len(result.epochs)} epochs, "
-             f"{result.env_steps:,} training steps in {result.wall_time:.1f} s"]
-    lines.append("discovered: " + (", ".join(f"{g}@{ep}" for g, ep in sorted(found.items())) or "nothing"))
-    by_epoch: dict[int, list[float]] = {}
+        if e["kind"] == "discovery" and e["ground_truth"]:
+            found.setdefault(e["ground_truth"], e["epoch"])
+    last_of_phase: dict[int, int] = {}
     for r in result.evaluation:
-        by_epoch.setdefault(r["epoch"], []).append(r["score"])
-    curve = "  ".join(f"{ep}:{sum(v) / len(v):.2f}" for ep, v in sorted(by_epoch.items()))
-    lines.append(f"competence over the discoverable goals: {curve}")
+        last_of_phase[r["phase"]] = max(last_of_phase.get(r["phase"], -1), r["epoch"])
+    score = {(r["epoch"], r["goal"]): r["score"] for r in result.evaluation}
+    goals = sorted({r["goal"] for r in result.evaluation})
+    header = "goal  discovered " + "".join(f" score@{ep:<5}" for ep in last_of_phase.values())
+    lines = [f"{config.system} on {config.scenario}, seed {config.seed}: {len(result.epochs)} epochs, "
+             f"{result.env_steps:,} training + {result.eval_steps:,} test steps in {result.wall_time:.1f} s",
+             header]
+    for g in goals:
+        cells = "".join(f" {score[(ep, g)]:<11.1f}" if (ep, g) in score else f" {'absent':<11}"
+                        for ep in last_of_phase.values())
+        lines.append(f"{g:<5} {str(found.get(g, 'never')):<10}{cells}")
+    means = [sum(v) / len(v) for ep in last_of_phase.values()
+             if (v := [r["score"] for r in result.evaluation if r["epoch"] == ep])]
+    lines.append("mean  " + " " * 10 + "".join(f" {m:<11.2f}" for m in means))
     return "\n".join(lines)
 
 

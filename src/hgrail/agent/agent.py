@@ -121,15 +121,13 @@ class HGrailAgent:
         if top is None:
             top = self.goal_selector.select(rngs.goal)
         record = EpochRecord(epoch, motivation, top)
-        for trial in range(cfg.max_trials_per_epoch):
-            if trial:
+        while not self.flags >> top & 1 and len(record.trials) < cfg.max_trials_per_epoch:
+            if record.trials:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
             # 3. Sub-Goal Selector: which goal to attempt from here; 4. its expert acts.
             subgoal = self.subgoal_selector.select(top, self.flags, self.competence.competence(top), rngs.subgoal)
             record.trials.append(self.run_trial(env, subgoal, top))
-            if self.flags >> top & 1:
-                record.success = True
-                break
+        record.success = bool(self.flags >> top & 1)
         if self.learning:
             self.goal_selector.update(top, self.competence.improvement(top))
         record.discoveries = self._discoveries
@@ -165,7 +163,7 @@ class HGrailAgent:
         start = self.flags
         visited = np.empty((cfg.novelty_memory, self.n_obs))
         trace: list[NDArray[np.float64]] = [self.x]
-        in_control, had_control, control_steps, prev_u = False, False, 0, -np.inf
+        in_control, had_control, control_steps, stalled, prev_u = False, False, 0, 0, -np.inf
         move, hold = self.low * 0, 0
         for step in range(self.config.max_trial_steps):
             visited[step % cfg.novelty_memory] = self.x
@@ -195,7 +193,8 @@ class HGrailAgent:
             # 3. Anti-trace: in control and the utility stopped growing.
             control_steps = control_steps + 1 if in_control else 0
             had_control |= in_control
-            if control_steps > cfg.anti_trace_steps and u[best] <= prev_u:
+            stalled = stalled + 1 if control_steps > cfg.anti_trace_steps and u[best] <= prev_u else 0
+            if stalled >= cfg.anti_trace_patience:
                 break
             prev_u = u[best] if in_control else -np.inf
         reached = subgoal is not None and bool(self.flags >> subgoal & 1)

@@ -36,6 +36,8 @@ class ExpertConfig:
     """States of the trial kept for novelty search."""
     anti_trace_steps: int = 2
     """Steps in control after which a non-increasing U_g ends the trial."""
+    anti_trace_patience: int = 1
+    """Consecutive non-increasing steps that make an anti-trace (1: the first one, as in SPEC §5.7)."""
     hidden: int = 32
     """Hidden units of the utility MLP."""
     learning_rate: float = 0.5
@@ -50,8 +52,10 @@ class ExpertConfig:
     """Transitions between refits of the world model."""
 
     def __post_init__(self) -> None:
-        if self.n_candidates < 1 or not 0 < self.certainty_threshold < 1 or self.trace_length < 1:
-            raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1")
+        if self.n_candidates < 1 or not 0 < self.certainty_threshold < 1 or self.trace_length < 1 \
+                or self.anti_trace_patience < 1:
+            raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1, "
+                             "anti_trace_patience >= 1")
         if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1:
             raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1")
 

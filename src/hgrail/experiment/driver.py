@@ -35,7 +35,8 @@ class RunResult:
     evaluation: list[dict[str, Any]] = field(default_factory=list)
     goal_map: dict[int, str] = field(default_factory=dict)  #: agent goal -> ground-truth goal
     wall_time: float = 0.0
-    env_steps: int = 0
+    env_steps: int = 0  #: training steps
+    eval_steps: int = 0  #: steps of the frozen test epochs
 
 
 def scaled_phase_starts(scenario: Scenario, epochs: int) -> list[int]:
@@ -116,6 +117,7 @@ def _evaluate(agent: HGrailAgent, env: GroundTruthRecorder, scenario: Scenario, 
                                   "score": successes / config.eval_epochs})
     env.unwrapped.set_state(saved_env)
     agent.learning, agent.rngs, agent.steps = True, saved_rngs, saved_steps
+    result.eval_steps += env.steps - saved_steps
     # Forget the test epochs' steps: the agent's and the recorder's step counts stay aligned.
     env.steps = saved_steps
     env.events_at = {k: v for k, v in env.events_at.items() if k <= saved_steps}

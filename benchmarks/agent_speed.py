@@ -1,0 +1,40 @@
+"""Speed of one whole H-GRAIL run with evaluation (issue: agent, target <= 60 s for 1500 epochs, one core).
+
+Usage: python benchmarks/agent_speed.py [--epochs 1500] [--seed 0] [--system hgrail] [--scenario NAME]
+
+Prints the wall time, the steps per second of the whole agent + env loop (training and frozen test
+epochs together) and the peak resident memory of the process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+
+from hgrail.config import ExperimentConfig, system_config
+from hgrail.experiment.driver import run_experiment
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--epochs", type=int, default=1500)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--system", default="hgrail")
+    parser.add_argument("--scenario", default="rldm2025-tabletop")
+    args = parser.parse_args()
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core, as the target says
+    config = ExperimentConfig(scenario=args.scenario, system=args.system, seed=args.seed, epochs=args.epochs,
+                              agent=system_config(args.system))
+    result = run_experiment(config)
+    steps = result.env_steps + result.eval_steps
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"{args.system} on {args.scenario}, {args.epochs} epochs with evaluation every {config.eval_every}, seed {args.seed}")
+    print(f"wall time          {result.wall_time:8.1f} s   (target <= 60 s for 1500 epochs)")
+    print(f"steps              {steps:8,d}     ({result.env_steps:,} training + {result.eval_steps:,} evaluation)")
+    print(f"agent+env loop     {steps / result.wall_time:8,.0f} steps/s")
+    print(f"peak memory (RSS)  {peak_mib:8.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
