@@ -29,7 +29,8 @@ def main() -> None:
     result = run_experiment(config)
     steps = result.env_steps + result.eval_steps
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"{args.system} on {args.scenario}, {args.epochs} epochs with evaluation every {config.eval_every}, seed {args.seed}")
+    print(f"{args.system} on {args.scenario}, {args.epochs} epochs, evaluation every {config.eval_every}, "
+          f"seed {args.seed}")
     print(f"wall time          {result.wall_time:8.1f} s   (target <= 60 s for 1500 epochs)")
     print(f"steps              {steps:8,d}     ({result.env_steps:,} training + {result.eval_steps:,} evaluation)")
     print(f"agent+env loop     {steps / result.wall_time:8,.0f} steps/s")

@@ -218,9 +218,21 @@ class HGrailAgent:
         if subgoal is not None and attempt == 0.0 and had_control:
             self.utilities[subgoal].add(recent, np.zeros(len(recent)))
             self.utilities[subgoal].train(self.rngs.expert)
-        if subgoal is not None and self.competence.update(subgoal, start, attempt):
-            self.subgoal_selector.update(top if top is not None else subgoal, start, subgoal, attempt, self.flags)
-            self.goal_selector.update(subgoal, self.competence.improvement(subgoal))
+        if subgoal is not None:
+            credited = [(subgoal, attempt)]
+        elif self.config.competence.credit_exploration:  # proposal: a goal met while exploring counts 0.5
+            credited = [(g, 0.5) for g in range(len(self.grm)) if newly >> g & 1]
+        else:
+            credited = []
+        for goal, outcome in credited:
+            if not self.competence.update(goal, start, outcome):
+                continue  # never reached from here: no competence, no Q-update (SPEC §5.3, §5.6)
+            tops = [top if top is not None else goal]
+            if self.config.subgoal_selector.learn_all_top_goals:
+                tops = [t for t in range(len(self.grm)) if not start >> t & 1]
+            for t in tops:
+                self.subgoal_selector.update(t, start, goal, outcome, self.flags)
+            self.goal_selector.update(goal, self.competence.improvement(goal))
         self.state_selector.add(self.flags)
 
     def _observe(self, obs: dict[str, NDArray], reset: bool = False) -> None:

@@ -25,6 +25,8 @@ class GoalSelectorConfig:
     """Softmax temperature."""
     mode: str = "softmax"
     """softmax (H-GRAIL) or random (ablation)."""
+    initial_value: float = 0.0
+    """q of a newly discovered goal."""
 
     def __post_init__(self) -> None:
         if not 0 < self.beta <= 1 or self.tau <= 0 or self.mode not in ("softmax", "random"):
@@ -39,8 +41,8 @@ class GoalSelector:
     values: list[float] = field(default_factory=list)
 
     def add_goal(self) -> None:
-        """A new arm, valued 0."""
-        self.values.append(0.0)
+        """A new arm, valued ``initial_value``."""
+        self.values.append(self.config.initial_value)
 
     def select(self, rng: np.random.Generator) -> int:
         """The epoch's top goal."""

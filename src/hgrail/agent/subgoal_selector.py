@@ -38,6 +38,8 @@ class SubGoalSelectorConfig:
     """modulated (H-GRAIL), fixed (ablation: tau = tau_fixed) or flat (ablation: always the top goal)."""
     tau_fixed: float = 0.1
     """Temperature of the fixed-temperature ablation."""
+    learn_all_top_goals: bool = False
+    """Proposal (off by default): every top goal's Q-learner learns from every counted trial (off-policy)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in ("modulated", "fixed", "flat"):

@@ -286,7 +286,8 @@ def _parse_phases(check: _Checker, raw: Any, epochs: int, objects: tuple[ObjectS
             raise check.fail(f"{where}.start_epoch", f"{start} is out of order or range",
                              f"phases start at 0 and increase strictly, below epochs = {epochs}")
         absent = table.get("absent", [])
-        if not isinstance(absent, list) or not all(isinstance(a, str) for a in absent) or not set(absent) <= object_names:
+        names_ok = isinstance(absent, list) and all(isinstance(a, str) for a in absent)
+        if not names_ok or not set(absent) <= object_names:
             raise check.fail(f"{where}.absent", f"unknown object in {absent!r}", "name objects from [[object]]")
         exclusive = _parse_exclusive(check, table.get("exclusive", []), goal_names, where)
         requires_text = check.keys(table.get("requires", {}), goal_names, f"{where}.requires")
