@@ -103,7 +103,7 @@ def test_events_and_goal_map(scenario, system):
         assert starts == [0, 7]  # 1001 of 3000 -> 6.67 of 20
     for e in result.events:
         assert set(e) == set(TABLES["events"])
-        assert e["kind"] in ("scenario_change", "discovery", "motivation")
+        assert e["kind"] in ("scenario_change", "discovery", "motivation", "curriculum")
     motivations = [e for e in result.events if e["kind"] == "motivation"]
     assert [e["motivation"] for e in motivations] == [r["motivation"] for r in result.epochs]
     names = {g.name for g in sc.goals}
@@ -144,8 +144,8 @@ def test_evaluation_does_not_change_training():
     base = short_run("icdl2022-reach", "hgrail")
     other = run_experiment(make_config("icdl2022-reach", "hgrail", eval_every=7))
     assert other.epochs == base.epochs
-    assert [e for e in other.events if e["kind"] != "scenario_change"] == \
-        [e for e in base.events if e["kind"] != "scenario_change"]
+    assert [e for e in other.events if e["kind"] not in ("scenario_change", "curriculum")] == \
+        [e for e in base.events if e["kind"] not in ("scenario_change", "curriculum")]
 
 
 def test_config_is_recorded(tmp_path):

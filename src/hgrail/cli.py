@@ -49,6 +49,24 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
     run.add_argument("--quiet", action="store_true", help="no progress line")
 
+    rep = sub.add_parser("reproduce", help="the paper's protocol: systems x seeds in parallel, then the report")
+    rep.add_argument("--out", type=Path, required=True, help="experiment folder (re-run the command to resume)")
+    rep.add_argument("--scenario", default="rldm2025-tabletop", help="built-in name or TOML path")
+    rep.add_argument("--systems", default="hgrail,s-gd,rnd-gd", help="comma-separated systems")
+    rep.add_argument("--seeds", default="0-9", help="seeds: '0-9', '0,3,7' or a count '5'")
+    rep.add_argument("--epochs", type=int, default=None, help="run length (default: the scenario's)")
+    rep.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of cores)")
+    rep.add_argument("--quick", action="store_true", help="a first look: 3 seeds x 300 epochs")
+    rep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (repeatable)")
+    rep.add_argument("--checkpoint-every", type=int, default=50, help="epochs between checkpoints (default 50)")
+    rep.add_argument("--no-report", action="store_true", help="only run; `hgrail report DIR` later")
+    res = sub.add_parser("resume", help="continue an interrupted `hgrail reproduce`")
+    res.add_argument("out", type=Path, help="the experiment folder")
+    res.add_argument("--jobs", type=int, default=None)
+    res.add_argument("--checkpoint-every", type=int, default=50)
+    report = sub.add_parser("report", help="write DIR/report/ from the run folders of an experiment")
+    report.add_argument("out", type=Path, help="the experiment folder")
+
     scenario = sub.add_parser("scenario", help="list, show or check scenario files")
     scen = scenario.add_subparsers(dest="action", required=True, parser_class=_Parser)
     scen.add_parser("list", help="list the built-in scenarios")
@@ -61,15 +79,19 @@ def _build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hgrail`` program; returns the exit code."""
+    args = argparse.Namespace(command="")
     try:
         args = _build_parser().parse_args(argv)
-        handler = {"demo": _demo, "run": _run, "scenario": _scenario}[args.command]
+        handler = {"demo": _demo, "run": _run, "reproduce": _reproduce, "resume": _resume, "report": _report,
+                   "scenario": _scenario}[args.command]
         return handler(args)
-    except (UsageError, ScenarioError, ConfigError) as err:
+    except (UsageError, ScenarioError, ConfigError, RuntimeError) as err:
+        # RuntimeError covers ExperimentError and CheckpointError: problems of the folder, not bugs
         print(f"hgrail: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("hgrail: interrupted", file=sys.stderr)
+        hint = f"; resume with: hgrail resume {args.out}" if args.command in ("reproduce", "resume") else ""
+        print(f"hgrail: interrupted{hint}", file=sys.stderr)
         return 130
 
 
@@ -175,6 +197,91 @@ def summary(config: ExperimentConfig, result) -> str:
              if (v := [r["score"] for r in result.evaluation if r["epoch"] == ep])]
     lines.append("mean  " + " " * 10 + "".join(f" {m:<11.2f}" for m in means))
     return "\n".join(lines)
+
+
+# --- reproduce, resume, report ------------------------------------------------------------------
+def _parse_seeds(text: str) -> tuple[int, ...]:
+    try:
+        if "-" in text:
+            lo, hi = (int(v) for v in text.split("-", 1))
+            seeds = tuple(range(lo, hi + 1))
+        elif "," in text:
+            seeds = tuple(int(v) for v in text.split(","))
+        else:
+            seeds = tuple(range(int(text)))
+    except ValueError:
+        raise UsageError(f"--seeds {text!r}: write a range '0-9', a list '0,3,7' or a count '5'") from None
+    if not seeds or min(seeds) < 0:
+        raise UsageError(f"--seeds {text!r}: gives no valid (non-negative) seed")
+    return seeds
+
+
+def _plan(args: argparse.Namespace):
+    from .experiment.reproduce import Plan
+
+    seeds, epochs = _parse_seeds(args.seeds), args.epochs
+    if args.quick:
+        seeds, epochs = seeds[:3], epochs or 300
+    if epochs is not None and epochs <= 0:
+        raise UsageError(f"--epochs must be positive, got {epochs}")
+    scenario = load_scenario(args.scenario)
+    systems = tuple(s.strip() for s in args.systems.split(",") if s.strip())
+    overrides = []
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--set {item!r}: expected KEY=VALUE")
+        overrides.append((key.strip(), value.strip()))
+    plan = Plan(args.scenario, systems, seeds, epochs or 0, tuple(overrides))
+    plan.configs()  # validates systems and overrides before anything is written
+    if epochs and epochs != scenario.epochs:
+        starts = [round(p.start_epoch * epochs / scenario.epochs) for p in scenario.phases]
+        print(f"note: {epochs} epochs instead of {scenario.epochs}; the phase schedule is scaled: "
+              f"phases start at epochs {starts}", file=sys.stderr)
+    return plan
+
+
+def _execute(out: Path, plan, jobs: int | None, checkpoint_every: int, report: bool) -> int:
+    from .experiment.reproduce import default_jobs, prepare_folder, run_plan
+
+    if checkpoint_every <= 0 or (jobs is not None and jobs <= 0):
+        raise UsageError("--checkpoint-every and --jobs must be positive")
+    prepare_folder(out, plan)
+    n = len(plan.systems) * len(plan.seeds)
+    jobs = jobs or default_jobs()
+    print(f"{n} runs ({', '.join(plan.systems)} x {len(plan.seeds)} seeds) on {plan.scenario}, {jobs} workers; "
+          f"interrupt with Ctrl-C and resume with: hgrail resume {out}", file=sys.stderr)
+    status = run_plan(out, plan, jobs, checkpoint_every)
+    counts = {k: list(status.values()).count(k) for k in ("ran", "resumed", "skipped")}
+    print(f"runs: {counts['ran']} ran, {counts['resumed']} resumed, {counts['skipped']} already finished",
+          file=sys.stderr)
+    if report:
+        return _report(argparse.Namespace(out=out))
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    return _execute(args.out, _plan(args), args.jobs, args.checkpoint_every, not args.no_report)
+
+
+def _resume(args: argparse.Namespace) -> int:
+    from .experiment.reproduce import load_plan
+
+    return _execute(args.out, load_plan(args.out), args.jobs, args.checkpoint_every, True)
+
+
+def _report(args: argparse.Namespace) -> int:
+    try:
+        from .report.build import build_report
+    except ImportError as err:
+        raise UsageError(f"the report needs matplotlib ({err.name} missing); "
+                         "install the extra: pip install 'hgrail[report]'") from None
+    try:
+        folder = build_report(args.out)
+    except FileNotFoundError as err:
+        raise UsageError(str(err)) from None
+    print(f"report: {folder}/report.html ({folder}/summary.md)")
+    return 0
 
 
 # --- demo -------------------------------------------------------------------------------------

@@ -61,6 +61,7 @@ class EpochRecord:
     trials: list[TrialRecord] = field(default_factory=list)
     discoveries: list[Discovery] = field(default_factory=list)
     success: bool = False
+    temperature: float = float("nan")  #: the Sub-Goal Selector's temperature for the top goal
 
     @property
     def steps(self) -> int:
@@ -121,6 +122,7 @@ class HGrailAgent:
         if top is None:
             top = self.goal_selector.select(rngs.goal)
         record = EpochRecord(epoch, motivation, top)
+        record.temperature = self.subgoal_selector.tau(self.competence.competence(top))
         while not self.flags >> top & 1 and len(record.trials) < cfg.max_trials_per_epoch:
             if record.trials:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)

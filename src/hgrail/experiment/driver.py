@@ -1,5 +1,9 @@
 """The experiment driver (SPEC §7): phase schedule, training epochs, frozen evaluations, run records.
 
+A :class:`Run` advances one epoch per :meth:`Run.step` and can be pickled between steps (the
+checkpoint of :mod:`hgrail.experiment.checkpoint`), so a resumed run computes exactly what an
+uninterrupted one does.
+
 Evaluation every ``eval_every`` epochs (and at the end): with learning frozen, for every ground-truth
 goal present in the current phase, ``eval_epochs`` test epochs with the agent goal mapped to it as top
 goal; score = fraction of test epochs in which the ground-truth goal became true. An undiscovered goal
@@ -17,13 +21,15 @@ from typing import Any
 import numpy as np
 
 from ..agent.agent import EpochRecord, HGrailAgent
+from ..agent.motivation_selector import COMPETENCE
+from ..agent.subgoal_selector import greedy_chain
 from ..config import ExperimentConfig
 from ..envs import make_env
 from ..scenarios import Scenario, load_scenario
 from ..seeding import make_rngs
 from .ground_truth import GroundTruthRecorder
 
-__all__ = ["RunResult", "run_experiment", "scaled_phase_starts"]
+__all__ = ["RunResult", "Run", "run_experiment", "scaled_phase_starts"]
 
 
 @dataclass
@@ -44,88 +50,130 @@ def scaled_phase_starts(scenario: Scenario, epochs: int) -> list[int]:
     return [round(p.start_epoch * epochs / scenario.epochs) for p in scenario.phases]
 
 
-def run_experiment(config: ExperimentConfig, progress: Callable[[dict[str, Any]], None] | None = None) -> RunResult:
-    """Run one system on one scenario; return the rows of ``epochs``, ``events`` and ``evaluation``."""
-    scenario = load_scenario(config.scenario)
-    epochs = config.epochs or scenario.epochs
-    starts = scaled_phase_starts(scenario, epochs)
-    root = np.random.SeedSequence(config.seed)
-    agent_seed, eval_seed = root.spawn(2)
-    rngs = make_rngs(agent_seed)
-    env = GroundTruthRecorder(make_env(scenario, image_noise=config.image_noise))
-    agent = HGrailAgent(config.agent, env.observation_space, env.action_space, rngs)
-    env.reset(seed=rngs.env)
-    result, phase, t0 = RunResult(), -1, time.perf_counter()
-    eval_rngs = make_rngs(eval_seed)
-    for epoch in range(epochs + 1):
-        now = max(i for i, s in enumerate(starts) if s <= min(epoch, epochs - 1))
-        if now != phase:
-            phase = now
-            env.unwrapped.set_phase(phase)
-            result.events.append(_event(epoch, "scenario_change", phase=phase))
-        if epoch % config.eval_every == 0 or epoch == epochs:
-            _evaluate(agent, env, scenario, phase, epoch, config, eval_rngs, result)
-        if epoch == epochs:
-            break
-        record = agent.run_epoch(env, epoch)
-        _record_epoch(record, env, phase, result)
-        if progress is not None:
-            progress(_progress(epoch, epochs, agent, result))
-    result.wall_time = time.perf_counter() - t0
-    result.env_steps = env.steps
-    return result
+class Run:
+    """One system on one scenario with one seed, advanced epoch by epoch."""
 
+    def __init__(self, config: ExperimentConfig) -> None:
+        self.config = config
+        self.scenario = load_scenario(config.scenario)
+        self.epochs = config.epochs or self.scenario.epochs
+        self.starts = scaled_phase_starts(self.scenario, self.epochs)
+        agent_seed, eval_seed = np.random.SeedSequence(config.seed).spawn(2)
+        rngs = make_rngs(agent_seed)
+        self.env = self._make_env()
+        self.agent = HGrailAgent(config.agent, self.env.observation_space, self.env.action_space, rngs)
+        self.env.reset(seed=rngs.env)
+        self.eval_rngs = make_rngs(eval_seed)
+        self.result = RunResult()
+        self.phase = -1
+        self.epoch = 0  #: the next epoch to run
 
-def _record_epoch(record: EpochRecord, env: GroundTruthRecorder, phase: int, result: RunResult) -> None:
-    for d in record.discoveries:
-        events = env.events_at.get(d.step, ())
-        if events:
-            result.goal_map[d.goal] = events[0]
-        result.events.append(_event(record.epoch, "discovery", goal=d.goal, ground_truth=events[0] if events else ""))
-    result.events.append(_event(record.epoch, "motivation", motivation=record.motivation))
-    result.epochs.append({
-        "epoch": record.epoch, "phase": phase, "motivation": record.motivation,
-        "goal": -1 if record.goal is None else record.goal, "start_state": record.start_state,
-        "trials": len(record.trials), "success": record.success, "steps": record.steps,
-        "discovered": len(record.discoveries),
-    })
+    @property
+    def done(self) -> bool:
+        return self.epoch > self.epochs
+
+    def step(self) -> None:
+        """Apply the schedule, evaluate when due, then train one epoch (the last step only evaluates)."""
+        t0 = time.perf_counter()
+        epoch = self.epoch
+        phase = max(i for i, s in enumerate(self.starts) if s <= min(epoch, self.epochs - 1))
+        if phase != self.phase:
+            self.phase = phase
+            self.env.unwrapped.set_phase(phase)
+            self.result.events.append(_event(epoch, "scenario_change", phase=phase))
+        if epoch % self.config.eval_every == 0 or epoch == self.epochs:
+            self._evaluate(epoch)
+        if epoch < self.epochs:
+            record = self.agent.run_epoch(self.env, epoch)
+            self._record_epoch(record)
+        self.epoch += 1
+        self.result.wall_time += time.perf_counter() - t0
+        self.result.env_steps = self.env.steps
+
+    def progress(self) -> dict[str, Any]:
+        """Epoch, goals discovered, share of discovery epochs (last 50) and the latest competence."""
+        recent = self.result.epochs[-50:]
+        last = self.result.evaluation[-1]["epoch"] if self.result.evaluation else -1
+        scores = [r["score"] for r in self.result.evaluation if r["epoch"] == last]
+        share = sum(r["motivation"] != COMPETENCE for r in recent) / len(recent) if recent else 1.0
+        return {"epoch": min(self.epoch, self.epochs), "epochs": self.epochs, "goals": len(self.agent.grm),
+                "discovery_share": share, "competence": float(np.mean(scores)) if scores else 0.0}
+
+    # --- records ------------------------------------------------------------------------------
+    def _record_epoch(self, record: EpochRecord) -> None:
+        result = self.result
+        for d in record.discoveries:
+            events = self.env.events_at.get(d.step, ())
+            if events:
+                result.goal_map[d.goal] = events[0]
+            result.events.append(_event(record.epoch, "discovery", goal=d.goal,
+                                        ground_truth=events[0] if events else ""))
+        result.events.append(_event(record.epoch, "motivation", motivation=record.motivation))
+        result.epochs.append({
+            "epoch": record.epoch, "phase": self.phase, "motivation": record.motivation,
+            "goal": -1 if record.goal is None else record.goal, "start_state": record.start_state,
+            "trials": len(record.trials), "success": record.success, "steps": record.steps,
+            "discovered": len(record.discoveries), "temperature": record.temperature,
+        })
+
+    def _evaluate(self, epoch: int) -> None:
+        """Frozen test epochs for every ground-truth goal present in the current phase."""
+        agent, env, result = self.agent, self.env, self.result
+        saved_env, saved_rngs, saved_steps = env.unwrapped.get_state(), agent.rngs, agent.steps
+        agent.learning, agent.rngs = False, self.eval_rngs
+        agent_goal = {gt: a for a, gt in sorted(result.goal_map.items(), reverse=True)}
+        for goal in self.scenario.goals:
+            if not self.scenario.goal_present(goal, self.phase):
+                continue
+            mine = agent_goal.get(goal.name)
+            successes = 0
+            if mine is not None:
+                for _ in range(self.config.eval_epochs):
+                    agent.run_epoch(env, epoch, top=mine)
+                    successes += goal.name in env.achieved
+                chain = ">".join(result.goal_map.get(k, f"#{k}") for k in greedy_chain(agent.subgoal_selector, mine))
+                result.events.append(_event(epoch, "curriculum", goal=mine, ground_truth=goal.name,
+                                            phase=self.phase, detail=chain))
+            result.evaluation.append({"epoch": epoch, "phase": self.phase, "goal": goal.name,
+                                      "agent_goal": -1 if mine is None else mine,
+                                      "score": successes / self.config.eval_epochs})
+        env.unwrapped.set_state(saved_env)
+        agent.learning, agent.rngs, agent.steps = True, saved_rngs, saved_steps
+        result.eval_steps += env.steps - saved_steps
+        # Forget the test epochs' steps: the agent's and the recorder's step counts stay aligned.
+        env.steps = saved_steps
+        env.events_at = {k: v for k, v in env.events_at.items() if k <= saved_steps}
+
+    # --- checkpoints: the env is stored as its exact state, and rebuilt --------------------------
+    def _make_env(self) -> GroundTruthRecorder:
+        return GroundTruthRecorder(make_env(self.scenario, image_noise=self.config.image_noise))
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        env = state.pop("env")
+        state["env_state"] = (env.unwrapped.get_state(), env.steps, env.events_at, env.achieved)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        env_state, steps, events_at, achieved = state.pop("env_state")
+        self.__dict__.update(state)
+        self.env = self._make_env()
+        self.env.unwrapped.set_state(env_state)
+        self.env.steps, self.env.events_at, self.env.achieved = steps, events_at, achieved
 
 
 def _event(epoch: int, kind: str, **fields: Any) -> dict[str, Any]:
-    row = {"epoch": epoch, "kind": kind, "goal": -1, "ground_truth": "", "motivation": "", "phase": -1}
+    row = {"epoch": epoch, "kind": kind, "goal": -1, "ground_truth": "", "motivation": "", "phase": -1,
+           "detail": ""}
     row.update(fields)
     return row
 
 
-def _evaluate(agent: HGrailAgent, env: GroundTruthRecorder, scenario: Scenario, phase: int, epoch: int,
-              config: ExperimentConfig, eval_rngs, result: RunResult) -> None:
-    """Frozen test epochs for every ground-truth goal present in ``phase``."""
-    saved_env, saved_rngs, saved_steps = env.unwrapped.get_state(), agent.rngs, agent.steps
-    agent.learning, agent.rngs = False, eval_rngs
-    agent_goal = {gt: a for a, gt in sorted(result.goal_map.items(), reverse=True)}
-    for goal in scenario.goals:
-        if not scenario.goal_present(goal, phase):
-            continue
-        mine = agent_goal.get(goal.name)
-        successes = 0
-        if mine is not None:
-            for _ in range(config.eval_epochs):
-                agent.run_epoch(env, epoch, top=mine)
-                successes += goal.name in env.achieved
-        result.evaluation.append({"epoch": epoch, "phase": phase, "goal": goal.name,
-                                  "agent_goal": -1 if mine is None else mine,
-                                  "score": successes / config.eval_epochs})
-    env.unwrapped.set_state(saved_env)
-    agent.learning, agent.rngs, agent.steps = True, saved_rngs, saved_steps
-    result.eval_steps += env.steps - saved_steps
-    # Forget the test epochs' steps: the agent's and the recorder's step counts stay aligned.
-    env.steps = saved_steps
-    env.events_at = {k: v for k, v in env.events_at.items() if k <= saved_steps}
-
-
-def _progress(epoch: int, epochs: int, agent: HGrailAgent, result: RunResult) -> dict[str, Any]:
-    recent = result.epochs[-50:]
-    scores = [r["score"] for r in result.evaluation if r["epoch"] == result.evaluation[-1]["epoch"]]
-    return {"epoch": epoch + 1, "epochs": epochs, "goals": len(agent.grm),
-            "discovery_share": sum(r["motivation"] == "discovery" for r in recent) / len(recent),
-            "competence": float(np.mean(scores)) if scores else 0.0}
+def run_experiment(config: ExperimentConfig, progress: Callable[[dict[str, Any]], None] | None = None) -> RunResult:
+    """Run one system on one scenario to the end; return the rows of its tables."""
+    run = Run(config)
+    while not run.done:
+        run.step()
+        if progress is not None and not run.done:
+            progress(run.progress())
+    return run.result

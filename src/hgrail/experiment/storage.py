@@ -22,8 +22,9 @@ from .driver import RunResult
 __all__ = ["write_run", "TABLES"]
 
 TABLES = {
-    "epochs": ["epoch", "phase", "motivation", "goal", "start_state", "trials", "success", "steps", "discovered"],
-    "events": ["epoch", "kind", "goal", "ground_truth", "motivation", "phase"],
+    "epochs": ["epoch", "phase", "motivation", "goal", "start_state", "trials", "success", "steps", "discovered",
+               "temperature"],
+    "events": ["epoch", "kind", "goal", "ground_truth", "motivation", "phase", "detail"],
     "evaluation": ["epoch", "phase", "goal", "agent_goal", "score"],
 }
 

@@ -1,0 +1,235 @@
+"""The paper's protocol in one command (SPEC §7): systems x seeds in parallel worker processes, each run
+checkpointed, an interrupted experiment resumed where it stopped.
+
+Layout of an experiment folder::
+
+    DIR/experiment.json                  what the experiment is (scenario, systems, seeds, epochs, overrides)
+    DIR/runs/<system>/seed_<k>/          one run folder each (SPEC §7); meta.json is written last
+    DIR/runs/<system>/seed_<k>/checkpoint.pkl   while the run is unfinished
+    DIR/report/                          written by ``hgrail report``
+
+The backend only schedules runs: what a run computes does not depend on ``jobs``.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import queue as queue_mod
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..config import ExperimentConfig, apply_overrides, system_config
+from .checkpoint import load_checkpoint, save_checkpoint
+from .driver import Run
+from .storage import write_run
+
+__all__ = ["Plan", "ExperimentError", "prepare_folder", "run_plan", "run_folder"]
+
+PLAN_FILE = "experiment.json"
+
+
+class ExperimentError(RuntimeError):
+    """An experiment folder or plan that cannot be used (one-line message)."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What an experiment is: everything that decides its results."""
+
+    scenario: str = "rldm2025-tabletop"
+    systems: tuple[str, ...] = ("hgrail", "s-gd", "rnd-gd")
+    seeds: tuple[int, ...] = tuple(range(10))
+    epochs: int = 0  #: 0: the scenario's
+    overrides: tuple[tuple[str, str], ...] = ()
+
+    def configs(self) -> list[ExperimentConfig]:
+        """One configuration per (system, seed), in a fixed order."""
+        out = []
+        for system in self.systems:
+            for seed in self.seeds:
+                base = ExperimentConfig(scenario=self.scenario, system=system, seed=seed, epochs=self.epochs,
+                                        agent=system_config(system))
+                out.append(apply_overrides(base, dict(self.overrides)))
+        return out
+
+    def to_json(self) -> str:
+        return json.dumps({"hgrail": __version__, **asdict(self)}, indent=2, sort_keys=True)
+
+
+def run_folder(out: Path, config: ExperimentConfig) -> Path:
+    """Where the run of ``config`` lives inside experiment folder ``out``."""
+    return out / "runs" / config.system / f"seed_{config.seed}"
+
+
+def prepare_folder(out: Path, plan: Plan) -> None:
+    """Create ``out`` or check that it holds this very experiment; fail early if it is not writable."""
+    plan_file = out / PLAN_FILE
+    if plan_file.exists():
+        try:
+            stored = json.loads(plan_file.read_text())
+        except (OSError, ValueError):
+            raise ExperimentError(f"{plan_file}: unreadable; it is not an hgrail experiment folder, "
+                                  "choose another --out") from None
+        if stored != json.loads(plan.to_json()):
+            raise ExperimentError(f"{out} holds another experiment ({plan_file} differs); "
+                                  "choose another --out, or `hgrail resume {out}` to continue that one")
+    elif out.exists() and any(out.iterdir()):
+        raise ExperimentError(f"{out} is not empty and is not an hgrail experiment; choose another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as err:
+        raise ExperimentError(f"cannot write to {out} ({err.strerror}); choose another --out") from None
+    if not plan_file.exists():
+        plan_file.write_text(plan.to_json() + "\n")
+
+
+def load_plan(out: Path) -> Plan:
+    """The plan stored in an experiment folder (for ``hgrail resume``)."""
+    plan_file = out / PLAN_FILE
+    try:
+        raw = json.loads(plan_file.read_text())
+        raw.pop("hgrail", None)
+        return Plan(raw["scenario"], tuple(raw["systems"]), tuple(raw["seeds"]), raw["epochs"],
+                    tuple(tuple(kv) for kv in raw["overrides"]))
+    except (OSError, ValueError, KeyError, TypeError):
+        raise ExperimentError(f"{plan_file}: missing or unreadable; is {out} an hgrail experiment folder?") from None
+
+
+def is_finished(folder: Path, config: ExperimentConfig) -> bool:
+    """A run is finished when its meta.json (written last) exists beside its own config."""
+    try:
+        return (folder / "meta.json").exists() and (folder / "config.json").read_text() == config.to_json() + "\n"
+    except OSError:
+        return False
+
+
+def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progress: Any = None) -> str:
+    """Run (or resume) one run to its end; the body of a worker process."""
+    if is_finished(folder, config):
+        return "skipped"
+    folder.mkdir(parents=True, exist_ok=True)
+    checkpoint = folder / "checkpoint.pkl"
+    run = load_checkpoint(checkpoint, config) if checkpoint.exists() else Run(config)
+    resumed = run.epoch > 0
+    while not run.done:
+        run.step()
+        if run.epoch % checkpoint_every == 0 and not run.done:
+            save_checkpoint(checkpoint, run)
+        if progress is not None:
+            progress.put((config.system, config.seed, run.progress()))
+    write_run(folder, config, run.result)
+    checkpoint.unlink(missing_ok=True)
+    return "resumed" if resumed else "ran"
+
+
+def run_plan(out: Path, plan: Plan, jobs: int, checkpoint_every: int = 50) -> dict[str, str]:
+    """Run every unfinished run of ``plan`` in ``jobs`` worker processes (spawn); return each run's status."""
+    configs = plan.configs()
+    todo = [c for c in configs if not is_finished(run_folder(out, c), c)]
+    status = {f"{c.system}/seed_{c.seed}": "skipped" for c in configs if c not in todo}
+    display = _Display(len(configs), len(status), sum((c.epochs or 0) for c in todo) or None)
+    ctx = mp.get_context("spawn")  # never fork: a GL context or threads in the parent would be copied
+    with ctx.Manager() as manager:
+        progress = manager.Queue()
+        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
+            futures: dict[Future, ExperimentConfig] = {
+                pool.submit(execute, c, run_folder(out, c), checkpoint_every, progress): c for c in todo}
+            pending = set(futures)
+            try:
+                while pending:
+                    done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                    _drain(progress, display)
+                    for f in done:
+                        c = futures[f]
+                        status[f"{c.system}/seed_{c.seed}"] = f.result()
+                        display.finished(c.system, c.seed)
+            except BaseException:
+                for f in pending:
+                    f.cancel()
+                raise
+    display.close()
+    return status
+
+
+def _drain(progress: Any, display: _Display) -> None:
+    while True:
+        try:
+            system, seed, p = progress.get_nowait()
+        except queue_mod.Empty:
+            return
+        display.update(system, seed, p)
+
+
+class _Display:
+    """One line per running run and the overall progress: live on a terminal, a plain log otherwise."""
+
+    def __init__(self, n_runs: int, n_done: int, _total_epochs: int | None) -> None:
+        self.n_runs, self.n_done = n_runs, n_done
+        self.running: dict[tuple[str, int], dict[str, Any]] = {}
+        self.t0, self.last_log = time.monotonic(), 0.0
+        self.live = None
+        if sys.stderr.isatty():
+            try:
+                from rich.console import Console
+                from rich.live import Live
+
+                self.live = Live(console=Console(stderr=True), refresh_per_second=4, transient=True)
+                self.live.start()
+            except ImportError:
+                self.live = None
+
+    def update(self, system: str, seed: int, p: dict[str, Any]) -> None:
+        self.running[(system, seed)] = p
+        self._show()
+
+    def finished(self, system: str, seed: int) -> None:
+        self.running.pop((system, seed), None)
+        self.n_done += 1
+        self._show(force=True)
+
+    def _fraction(self) -> float:
+        partial = sum(p["epoch"] / max(p["epochs"], 1) for p in self.running.values())
+        return (self.n_done + partial) / max(self.n_runs, 1)
+
+    def _eta(self) -> str:
+        frac, elapsed = self._fraction(), time.monotonic() - self.t0
+        if frac <= 0:
+            return "?"
+        left = elapsed * (1 - frac) / frac
+        return f"{int(left // 60)}m{int(left % 60):02d}s"
+
+    def _lines(self) -> list[str]:
+        lines = [f"{s:<8} seed {k:<3} epoch {p['epoch']:5d}/{p['epochs']:<5} goals {p['goals']:2d}  "
+                 f"competence {p['competence']:.2f}" for (s, k), p in sorted(self.running.items())]
+        lines.append(f"runs finished {self.n_done}/{self.n_runs}  overall {100 * self._fraction():5.1f}%  "
+                     f"time left ~{self._eta()}")
+        return lines
+
+    def _show(self, force: bool = False) -> None:
+        if self.live is not None:
+            from rich.text import Text
+
+            self.live.update(Text("\n".join(self._lines())))
+        elif force or time.monotonic() - self.last_log > 30:
+            self.last_log = time.monotonic()
+            print(self._lines()[-1], file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.stop()
+        print(f"runs finished {self.n_done}/{self.n_runs} in {time.monotonic() - self.t0:.0f} s", file=sys.stderr)
+
+
+def default_jobs() -> int:
+    """One worker per usable core."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)

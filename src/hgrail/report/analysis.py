@@ -1,0 +1,196 @@
+"""From run tables to the report's numbers: curves, discovery epochs, recovery, the paper's claims (SPEC §8)."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..scenarios import Scenario
+from ..scenarios.formula import names
+from .load import Experiment, RunData
+from .metrics import first_at_least, mann_whitney_u, median_iqr
+
+__all__ = ["SystemCurves", "curves", "discovery_epochs", "change_epochs", "deep_goals", "analyse"]
+
+THRESHOLD = 0.8  # "high competence" (issue: agent, acceptance)
+
+
+@dataclass
+class SystemCurves:
+    """Evaluation curves of one system: ``(n_seeds, n_points)`` matrices over ``epochs``."""
+
+    epochs: NDArray[np.int64]
+    mean: NDArray[np.float64]  #: competence over the discoverable goals
+    per_goal: dict[str, NDArray[np.float64]]  #: NaN where the goal is absent
+
+
+def curves(runs: list[RunData], goals: list[str]) -> SystemCurves:
+    """Competence curves of every seed of a system."""
+    epochs = sorted({r["epoch"] for r in runs[0].evaluation})
+    mean = np.full((len(runs), len(epochs)), np.nan)
+    per_goal = {g: np.full((len(runs), len(epochs)), np.nan) for g in goals}
+    col = {e: i for i, e in enumerate(epochs)}
+    for i, run in enumerate(runs):
+        by_epoch: dict[int, list[float]] = {}
+        for r in run.evaluation:
+            by_epoch.setdefault(r["epoch"], []).append(r["score"])
+            per_goal[r["goal"]][i, col[r["epoch"]]] = r["score"]
+        for e, scores in by_epoch.items():
+            mean[i, col[e]] = float(np.mean(scores))
+    return SystemCurves(np.array(epochs), mean, per_goal)
+
+
+def discovery_epochs(run: RunData) -> dict[str, int]:
+    """First epoch at which each ground-truth goal got a GR-M unit."""
+    out: dict[str, int] = {}
+    for e in run.events:
+        if e["kind"] == "discovery" and e["ground_truth"]:
+            out.setdefault(e["ground_truth"], e["epoch"])
+    return out
+
+
+def change_epochs(run: RunData) -> list[int]:
+    """Epochs at which the scenario changed (phase > 0)."""
+    return [e["epoch"] for e in run.events if e["kind"] == "scenario_change" and e["phase"] > 0]
+
+
+def _depth(scenario: Scenario, goal: str, phase: int, seen: frozenset[str] = frozenset()) -> int:
+    formula = scenario.phases[phase].requires.get(goal, True)
+    deps = names(formula) - seen - {goal}
+    return 0 if not deps else 1 + max(_depth(scenario, d, phase, seen | {goal}) for d in deps)
+
+
+def deep_goals(scenario: Scenario) -> list[str]:
+    """Goals with preconditions of depth >= 2 in every phase where they are present (G5, G6 of the paper)."""
+    out = []
+    for goal in scenario.goals:
+        phases = [k for k in range(len(scenario.phases)) if scenario.goal_present(goal, k)]
+        if phases and all(_depth(scenario, goal.name, k) >= 2 for k in phases):
+            out.append(goal.name)
+    return out
+
+
+def _test(a: list[float], b: list[float]) -> float:
+    return mann_whitney_u(a, b)[1] if len(a) and len(b) else math.nan
+
+
+def analyse(experiment: Experiment) -> dict:
+    """Every number of the report, as plain data (``summary.json``)."""
+    scenario = experiment.scenario
+    goals = [g.name for g in scenario.goals]
+    first = next(iter(experiment.runs.values()))[0]
+    n_epochs = max(r["epoch"] for r in first.evaluation)
+    changes = change_epochs(first)
+    bounds = [0, *changes, n_epochs + 1]
+    never = n_epochs + 1  # an undiscovered goal ranks after every discovery
+    systems: dict[str, dict] = {}
+    for system, runs in experiment.runs.items():
+        c = curves(runs, goals)
+        disc = {g: [discovery_epochs(r).get(g) for r in runs] for g in goals}
+        phase_end = []
+        for k in range(len(bounds) - 1):
+            cols = [i for i, e in enumerate(c.epochs) if bounds[k] <= e < bounds[k + 1]]
+            last = cols[-1] if k < len(bounds) - 2 else len(c.epochs) - 1
+            phase_end.append({"epoch": int(c.epochs[last]), "per_seed": c.mean[:, last].round(4).tolist(),
+                              "mean": float(np.nanmean(c.mean[:, last]))})
+        first_high = [first_at_least(c.epochs, row, THRESHOLD, 0) for row in c.mean]
+        recovery = [first_at_least(c.epochs, row, THRESHOLD, changes[0]) for row in c.mean] if changes else []
+        phase0 = c.epochs < (changes[0] if changes else n_epochs + 1)
+        systems[system] = {
+            "seeds": [r.seed for r in runs],
+            "eval_epochs": c.epochs.tolist(),
+            "competence_per_seed": np.round(c.mean, 4).tolist(),
+            "discovery": {g: {"per_seed": v, "n": sum(x is not None for x in v),
+                              "median_iqr": median_iqr([x for x in v if x is not None])} for g, v in disc.items()},
+            "phase_end": phase_end,
+            "first_high": first_high,
+            "auc_phase0": np.nanmean(c.mean[:, phase0], axis=1).round(4).tolist(),
+            "recovery": recovery,
+            "wall_time_s": [r.meta["wall_time_s"] for r in runs],
+            "motivation_share": _motivation_share(runs, n_epochs),
+            "temperature": _temperature(runs, n_epochs),
+            "curricula": _curricula(runs, bounds),
+        }
+    return {"scenario": scenario.name, "epochs": n_epochs, "changes": changes, "goals": goals,
+            "deep_goals": deep_goals(scenario), "threshold": THRESHOLD, "systems": systems,
+            "claims": _claims(systems, deep_goals(scenario), never), "unfinished": experiment.unfinished}
+
+
+def _binned(runs: list[RunData], n_epochs: int, value, width: int = 50) -> list[float]:
+    bins = [[] for _ in range(math.ceil(n_epochs / width))]
+    for run in runs:
+        for r in run.epochs:
+            v = value(r)
+            if v is not None and not math.isnan(v):
+                bins[min(r["epoch"] // width, len(bins) - 1)].append(v)
+    return [float(np.mean(b)) if b else math.nan for b in bins]
+
+
+def _motivation_share(runs: list[RunData], n_epochs: int) -> list[float]:
+    return _binned(runs, n_epochs, lambda r: float(r["motivation"] == "discovery"))
+
+
+def _temperature(runs: list[RunData], n_epochs: int) -> list[float]:
+    return _binned(runs, n_epochs, lambda r: r.get("temperature") if r["motivation"] == "competence" else None)
+
+
+def _curricula(runs: list[RunData], bounds: list[int]) -> list[dict[str, list]]:
+    """Per phase, per ground-truth goal: the most common greedy sub-goal chain at the phase's last evaluation."""
+    out = []
+    for k in range(len(bounds) - 1):
+        chains: dict[str, Counter] = {}
+        for run in runs:
+            rows = [e for e in run.events if e["kind"] == "curriculum" and bounds[k] <= e["epoch"] < bounds[k + 1]]
+            if not rows:
+                continue
+            last = max(e["epoch"] for e in rows)
+            for e in rows:
+                if e["epoch"] == last:
+                    chains.setdefault(e["ground_truth"], Counter())[e["detail"]] += 1
+        out.append({g: list(c.most_common(1)[0]) for g, c in sorted(chains.items())})
+    return out
+
+
+def _claims(systems: dict[str, dict], deep: list[str], never: int) -> list[dict]:
+    """The three claims of SPEC §8, H-GRAIL against each baseline, with two-sided Mann-Whitney p-values."""
+    if "hgrail" not in systems:
+        return []
+    h = systems["hgrail"]
+    nan_to = lambda v: [never if (x is None or math.isnan(x)) else x for x in v]  # noqa: E731
+    claims = []
+    for other, o in systems.items():
+        if other == "hgrail":
+            continue
+        high_h, high_o = nan_to(h["first_high"]), nan_to(o["first_high"])
+        auc_p = _test(h["auc_phase0"], o["auc_phase0"])
+        claims.append({
+            "claim": 1, "against": other, "text": "reaches high competence sooner",
+            "hgrail": {"first_high_median": float(np.median(high_h)), "auc_phase0_mean": float(np.mean(h["auc_phase0"]))},
+            "baseline": {"first_high_median": float(np.median(high_o)), "auc_phase0_mean": float(np.mean(o["auc_phase0"]))},
+            "p_first_high": _test(high_h, high_o), "p_auc": auc_p,
+            "holds": bool(np.median(high_h) < np.median(high_o) and _test(high_h, high_o) < 0.05),
+        })
+        if h["recovery"]:
+            rec_h, rec_o = nan_to(h["recovery"]), nan_to(o["recovery"])
+            claims.append({
+                "claim": 2, "against": other, "text": "recovers sooner after the change",
+                "hgrail": {"recovery_median": float(np.median(rec_h)), "recovered": sum(not math.isnan(x) for x in h["recovery"])},
+                "baseline": {"recovery_median": float(np.median(rec_o)), "recovered": sum(not math.isnan(x) for x in o["recovery"])},
+                "p": _test(rec_h, rec_o),
+                "holds": bool(np.median(rec_h) < np.median(rec_o) and _test(rec_h, rec_o) < 0.05),
+            })
+        for g in deep:
+            d_h = [never if x is None else x for x in h["discovery"][g]["per_seed"]]
+            d_o = [never if x is None else x for x in o["discovery"][g]["per_seed"]]
+            p = _test(d_h, d_o)
+            claims.append({
+                "claim": 3, "against": other, "goal": g, "text": f"discovers {g} earlier",
+                "hgrail": {"median": float(np.median(d_h)), "n": h["discovery"][g]["n"]},
+                "baseline": {"median": float(np.median(d_o)), "n": o["discovery"][g]["n"]},
+                "p": p, "holds": bool(np.median(d_h) < np.median(d_o) and p < 0.05),
+            })
+    return claims

@@ -1,0 +1,177 @@
+"""``hgrail report DIR``: figures (PNG + SVG), ``summary.json``, ``summary.md`` and a self-contained
+``report.html`` in ``DIR/report/``, from the run folders alone."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import os
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+
+from .analysis import analyse, curves
+from .figures import competence_figure, curricula_figure, discovery_figure, motivation_figure, per_goal_figure
+from .load import load_experiment
+
+__all__ = ["build_report", "summary_markdown"]
+
+
+def _fmt_number(v: float | None, digits: int = 0) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return f"{v:.{digits}f}"
+
+
+def _p(v: float) -> str:
+    return "-" if math.isnan(v) else (f"{v:.2g}" if v >= 0.001 else f"{v:.1e}")
+
+
+def summary_markdown(s: dict) -> str:
+    """The tables of the report as Markdown."""
+    systems = list(s["systems"])
+
+    def _fmt(v: float | None, digits: int = 0) -> str:  # noqa: F811 (epochs past the end read "never")
+        if v is not None and not (isinstance(v, float) and math.isnan(v)) and v > s["epochs"]:
+            return "never"
+        return _fmt_number(v, digits)
+
+    runs = ", ".join(f"{k} (n={len(v['seeds'])})" for k, v in s["systems"].items())
+    out = [f"# H-GRAIL report: {s['scenario']}", "",
+           f"{runs}; {s['epochs']} epochs; "
+           f"scenario change at {', '.join(map(str, s['changes'])) or 'none'}; high competence = {s['threshold']}.", ""]
+    if s["unfinished"]:
+        out += [f"Unfinished runs (not included): {', '.join(s['unfinished'])}", ""]
+    if s["claims"]:
+        out += ["## The claims of SPEC §8 (H-GRAIL vs each baseline, two-sided Mann-Whitney)", "",
+                "| claim | against | H-GRAIL | baseline | p | holds |", "|---|---|---|---|---|---|"]
+        for c in s["claims"]:
+            if c["claim"] == 1:
+                h, b = (f"first >= {s['threshold']}: {_fmt(c[k]['first_high_median'])}; "
+                        f"phase-0 mean {c[k]['auc_phase0_mean']:.2f}" for k in ("hgrail", "baseline"))
+                p = f"{_p(c['p_first_high'])} (mean: {_p(c['p_auc'])})"
+            elif c["claim"] == 2:
+                h = f"{_fmt(c['hgrail']['recovery_median'])} epochs ({c['hgrail']['recovered']} recovered)"
+                b = f"{_fmt(c['baseline']['recovery_median'])} epochs ({c['baseline']['recovered']} recovered)"
+                p = _p(c["p"])
+            else:
+                h = f"median {_fmt(c['hgrail']['median'])} ({c['hgrail']['n']} found)"
+                b = f"median {_fmt(c['baseline']['median'])} ({c['baseline']['n']} found)"
+                p = _p(c["p"])
+            out.append(f"| {c['claim']}: {c['text']} | {c['against']} | {h} | {b} | {p} | {'yes' if c['holds'] else 'no'} |")
+        out += ["", f"Epochs never reached count as {s['epochs'] + 1} (ranked last).", ""]
+    out += ["## Discovery epochs (median [IQR], discovered/seeds)", "",
+            "| goal | " + " | ".join(systems) + " |", "|---|" + "---|" * len(systems)]
+    for g in s["goals"]:
+        cells = []
+        for system in systems:
+            d = s["systems"][system]["discovery"][g]
+            med, q1, q3 = d["median_iqr"]
+            cells.append(f"{_fmt(med)} [{_fmt(q1)}-{_fmt(q3)}] ({d['n']}/{len(d['per_seed'])})")
+        out.append(f"| {g} | " + " | ".join(cells) + " |")
+    n_phases = len(s["changes"]) + 1
+    out += ["", "## Competence over the discoverable goals at the end of each phase (mean; min-max over seeds)", "",
+            "| system | " + " | ".join(f"phase {k} (epoch {s['systems'][systems[0]]['phase_end'][k]['epoch']})"
+                                     for k in range(n_phases)) + " |", "|---|" + "---|" * n_phases]
+    for system in systems:
+        cells = [f"{pe['mean']:.2f} ({min(pe['per_seed']):.2f}-{max(pe['per_seed']):.2f})"
+                 for pe in s["systems"][system]["phase_end"]]
+        out.append(f"| {system} | " + " | ".join(cells) + " |")
+    if s["changes"]:
+        out += ["", f"## Epochs to recover to {s['threshold']} after the change at {s['changes'][0]}", "",
+                "| system | median | recovered | per seed |", "|---|---|---|---|"]
+        for system in systems:
+            rec = s["systems"][system]["recovery"]
+            ok = [x for x in rec if not math.isnan(x)]
+            med = sorted(ok)[len(ok) // 2] if ok else math.nan
+            out.append(f"| {system} | {_fmt(med)} | {len(ok)}/{len(rec)} | {', '.join(_fmt(x) for x in rec)} |")
+    out += ["", "## Cost", "", "| system | wall time per run (s) |", "|---|---|"]
+    for system in systems:
+        w = s["systems"][system]["wall_time_s"]
+        out.append(f"| {system} | {sum(w) / len(w):.1f} (min {min(w):.1f}, max {max(w):.1f}) |")
+    return "\n".join(out) + "\n"
+
+
+FIGURES = {
+    "fig3a_competence": "Fig. 3a: competence over the discoverable goals",
+    "competence_per_goal": "Competence per goal",
+    "fig3b_discovery": "Fig. 3b: discovery epochs",
+    "curricula": "Learned curricula at the end of each phase",
+    "motivation": "Motivation choices and sub-goal temperatures",
+}
+
+
+def build_report(folder: Path) -> Path:
+    """Write ``folder/report/``; return its path."""
+    experiment = load_experiment(folder)
+    summary = analyse(experiment)
+    out = folder / "report"
+    out.mkdir(exist_ok=True)
+    goals = summary["goals"]
+    per_goal = {system: curves(runs, goals).per_goal for system, runs in experiment.runs.items()}
+    figures = {
+        "fig3a_competence": competence_figure(summary),
+        "competence_per_goal": per_goal_figure(summary, per_goal),
+        "fig3b_discovery": discovery_figure(summary),
+        "curricula": curricula_figure(summary, experiment.scenario),
+        "motivation": motivation_figure(summary),
+    }
+    images = {}
+    for name, fig in figures.items():
+        for ext in ("png", "svg"):
+            _atomic(out / f"{name}.{ext}", lambda p, fig=fig, ext=ext: fig.savefig(p, dpi=110, format=ext))
+        plt.close(fig)
+        images[name] = base64.b64encode((out / f"{name}.png").read_bytes()).decode()
+    markdown = summary_markdown(summary)
+    _atomic(out / "summary.json", lambda p: p.write_text(json.dumps(summary, indent=1, default=_json) + "\n"))
+    _atomic(out / "summary.md", lambda p: p.write_text(markdown))
+    _atomic(out / "report.html", lambda p: p.write_text(_html(summary, markdown, images)))
+    return out
+
+
+def _json(v):
+    return None if isinstance(v, float) and math.isnan(v) else str(v)
+
+
+def _atomic(path: Path, write) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def _html(summary: dict, markdown: str, images: dict[str, str]) -> str:
+    """A single file that opens offline: figures embedded as base64, tables rendered from the Markdown."""
+    body = []
+    for line in markdown.splitlines():
+        if line.startswith("# "):
+            body.append(f"<h1>{html.escape(line[2:])}</h1>")
+        elif line.startswith("## "):
+            body.append(f"<h2>{html.escape(line[3:])}</h2>")
+        elif line.startswith("|---"):
+            continue
+        elif line.startswith("|"):
+            cells = [html.escape(c.strip()) for c in line.strip("|").split("|")]
+            body.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+        elif line:
+            body.append(f"<p>{html.escape(line)}</p>")
+    text, rows = [], []
+    for part in body:  # group consecutive rows into tables
+        if part.startswith("<tr>"):
+            rows.append(part)
+            continue
+        if rows:
+            text.append("<table>" + "".join(rows) + "</table>")
+            rows = []
+        text.append(part)
+    if rows:
+        text.append("<table>" + "".join(rows) + "</table>")
+    figs = "".join(f"<figure><img alt='{html.escape(t)}' src='data:image/png;base64,{images[n]}'>"
+                   f"<figcaption>{html.escape(t)}</figcaption></figure>" for n, t in FIGURES.items())
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+             "table{border-collapse:collapse;margin:1em 0}td{border:1px solid #ccc;padding:3px 8px;font-size:13px}"
+             "tr:first-child td{font-weight:bold;background:#f3f3f3}img{max-width:100%}figcaption{color:#555}")
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>H-GRAIL report: "
+            f"{html.escape(summary['scenario'])}</title><style>{style}</style></head><body>"
+            + "".join(text) + figs + "</body></html>\n")

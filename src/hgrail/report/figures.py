@@ -1,0 +1,159 @@
+"""The report's figures (matplotlib): each function takes the analysed numbers and returns a Figure."""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, never a window
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from ..scenarios import Scenario  # noqa: E402
+from .metrics import bootstrap_band  # noqa: E402
+
+__all__ = ["competence_figure", "per_goal_figure", "discovery_figure", "curricula_figure", "motivation_figure"]
+
+COLORS = {"hgrail": "#1b7837", "s-gd": "#2166ac", "rnd-gd": "#b2182b"}
+
+
+def _color(system: str, i: int) -> str:
+    return COLORS.get(system, f"C{i + 3}")
+
+
+def _mark_changes(ax, changes: list[int]) -> None:
+    for c in changes:
+        ax.axvline(c, color="0.4", linestyle="--", linewidth=1)
+        ax.text(c, 1.02, " change", color="0.3", fontsize=8, va="bottom")
+
+
+def competence_figure(summary: dict) -> Figure:
+    """Fig. 3a: mean competence over the discoverable goals, 95% bootstrap band, one line per system."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    rng = np.random.default_rng(0)
+    for i, (system, s) in enumerate(summary["systems"].items()):
+        x = np.array(s["eval_epochs"])
+        mean, lo, hi = bootstrap_band(np.array(s["competence_per_seed"]), rng)
+        ax.plot(x, mean, color=_color(system, i), label=f"{system} (n={len(s['seeds'])})")
+        ax.fill_between(x, lo, hi, color=_color(system, i), alpha=0.2, linewidth=0)
+    _mark_changes(ax, summary["changes"])
+    ax.axhline(summary["threshold"], color="0.7", linewidth=0.8)
+    ax.set(xlabel="epoch", ylabel="competence over discoverable goals", ylim=(0, 1.08),
+           title=f"{summary['scenario']}: mean over seeds, 95% bootstrap band")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def per_goal_figure(summary: dict, per_goal: dict[str, dict[str, np.ndarray]]) -> Figure:
+    """Competence curve of every ground-truth goal (mean over seeds; gaps where the goal is absent)."""
+    goals = summary["goals"]
+    cols = min(3, len(goals))
+    rows = math.ceil(len(goals) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.5 * rows), sharex=True, sharey=True, squeeze=False)
+    for ax, goal in zip(axes.flat, goals):
+        for i, (system, s) in enumerate(summary["systems"].items()):
+            m = per_goal[system][goal]
+            with np.errstate(all="ignore"):
+                mean = np.where(np.all(np.isnan(m), axis=0), np.nan, np.nanmean(np.where(np.isnan(m), 0, m), axis=0))
+            ax.plot(s["eval_epochs"], mean, color=_color(system, i), label=system, linewidth=1.2)
+        _mark_changes(ax, summary["changes"])
+        ax.set_title(goal, fontsize=9)
+        ax.set_ylim(0, 1.1)
+    for ax in axes.flat[len(goals):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.supxlabel("epoch")
+    fig.supylabel("test score")
+    fig.tight_layout()
+    return fig
+
+
+def discovery_figure(summary: dict) -> Figure:
+    """Fig. 3b: discovery epoch of each goal per system; x marks a seed that never discovered it."""
+    goals, systems = summary["goals"], list(summary["systems"])
+    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(goals) * len(systems) / 2), 4))
+    width = 0.8 / len(systems)
+    never_y = summary["epochs"] * 1.04
+    for i, system in enumerate(systems):
+        disc = summary["systems"][system]["discovery"]
+        for j, goal in enumerate(goals):
+            pos = j + (i - (len(systems) - 1) / 2) * width
+            vals = [v for v in disc[goal]["per_seed"] if v is not None]
+            missing = len(disc[goal]["per_seed"]) - len(vals)
+            if vals:
+                bp = ax.boxplot([vals], positions=[pos], widths=width * 0.8, patch_artist=True, manage_ticks=False)
+                for patch in bp["boxes"]:
+                    patch.set(facecolor=_color(system, i), alpha=0.5)
+            if missing:
+                ax.scatter([pos] * missing, [never_y] * missing, marker="x", color=_color(system, i))
+        ax.plot([], [], color=_color(system, i), linewidth=6, alpha=0.5, label=system)
+    ax.axhline(never_y, color="0.8", linewidth=0.8)
+    ax.text(-0.5, never_y, "never ", ha="right", va="center", fontsize=8)
+    for c in summary["changes"]:
+        ax.axhline(c, color="0.4", linestyle="--", linewidth=1)
+    ax.set_xticks(range(len(goals)), goals)
+    ax.set(ylabel="discovery epoch", title="Goal discovery epochs (boxes over seeds; x: never discovered)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _chain_row(ax, y: float, label: str, chain: list[str], color: str) -> None:
+    ax.text(0, y, label, ha="right", va="center", fontsize=8)
+    for k, node in enumerate(chain):
+        ax.text(0.3 + k * 0.9, y, node, ha="center", va="center", fontsize=8,
+                bbox={"boxstyle": "round", "facecolor": color, "alpha": 0.25, "edgecolor": color})
+        if k:
+            ax.annotate("", xy=(0.3 + k * 0.9 - 0.3, y), xytext=(0.3 + (k - 1) * 0.9 + 0.3, y),
+                        arrowprops={"arrowstyle": "->", "color": "0.4"})
+
+
+def curricula_figure(summary: dict, scenario: Scenario) -> Figure:
+    """Each goal's learned curriculum (greedy sub-goal chain, most common over seeds) at the end of each
+    phase, beside the scenario's true preconditions."""
+    systems, n_phases = list(summary["systems"]), len(scenario.phases)
+    goals = summary["goals"]
+    fig, axes = plt.subplots(1, n_phases, figsize=(6.5 * n_phases, 0.45 * len(goals) * (len(systems) + 1) + 1),
+                             squeeze=False)
+    for k, ax in enumerate(axes[0]):
+        y = 0.0
+        for goal in goals:
+            spec = next(g for g in scenario.goals if g.name == goal)
+            if not scenario.goal_present(spec, k):
+                continue
+            truth = scenario.phases[k].requires_text.get(goal, "true")
+            ax.text(-0.2, y, f"{goal}  requires: {truth}", ha="left", va="center", fontsize=8, weight="bold")
+            y -= 1
+            for i, system in enumerate(systems):
+                found = summary["systems"][system]["curricula"][k].get(goal) if k < len(
+                    summary["systems"][system]["curricula"]) else None
+                chain, count = (found[0].split(">"), found[1]) if found else (["(not discovered)"], 0)
+                _chain_row(ax, y, f"{system} ({count}/{len(summary['systems'][system]['seeds'])})", chain,
+                           _color(system, i))
+                y -= 1
+            y -= 0.4
+        ax.set_xlim(-2.2, 7)
+        ax.set_ylim(y, 1)
+        ax.axis("off")
+        ax.set_title(f"phase {k}: learned sub-goal chains (greedy, from the all-false state)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def motivation_figure(summary: dict) -> Figure:
+    """Share of discovery epochs and mean sub-goal temperature, per 50-epoch bin."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for i, (system, s) in enumerate(summary["systems"].items()):
+        x = np.arange(len(s["motivation_share"])) * 50 + 25
+        top.plot(x, s["motivation_share"], color=_color(system, i), label=system)
+        bottom.plot(x, s["temperature"], color=_color(system, i), label=system)
+    for ax in (top, bottom):
+        _mark_changes(ax, summary["changes"])
+    top.set(ylabel="discovery epochs (share)", ylim=(0, 1.05), title="Motivation choices and sub-goal temperatures")
+    bottom.set(ylabel="sub-goal temperature", xlabel="epoch")
+    top.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
