@@ -11,7 +11,7 @@ OUT ?= runs/hgrail-seed0
 $(RUN_VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(RUN_VENV)
 	$(RUN_VENV)/bin/pip install --quiet --upgrade pip
-	$(RUN_VENV)/bin/pip install --quiet ".[images,data]"
+	$(RUN_VENV)/bin/pip install --quiet ".[images,report]"
 	touch $@
 
 $(TEST_VENV)/.installed: pyproject.toml

@@ -313,11 +313,12 @@ def test_greedy_chain():
     sg.row(top, 0b000)[:] = [0.5, 0.1, 0.2]
     sg.row(top, 0b001)[:] = [9.0, 0.1, 0.9]
     assert greedy_chain(sg, top) == [0, 2]
-    # ties go to the lowest available goal: an untrained table lists the goals in order
+    # a tie goes to the top goal itself: an untrained table means "try it directly"
     fresh = _selector(3)
-    assert greedy_chain(fresh, 2) == [0, 1, 2]
+    assert greedy_chain(fresh, 2) == [2]
     assert greedy_chain(fresh, 0) == [0]
-    assert greedy_chain(fresh, 2, max_len=2) == [0, 1]
+    fresh.row(2, 0b000)[:] = [0.3, 0.3, 0.0]  # a tie between two other goals: the lowest id
+    assert greedy_chain(fresh, 2, max_len=1) == [0]
 
 
 # --- State Selector --------------------------------------------------------------------------------

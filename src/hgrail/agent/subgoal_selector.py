@@ -119,7 +119,10 @@ def greedy_chain(selector: SubGoalSelector, top: int, max_len: int = 8) -> list[
     state, chain = 0, []
     while not state >> top & 1 and len(chain) < max_len:
         actions = available(state, selector.n_goals)
-        k = actions[int(np.argmax(selector.row(top, state)[actions]))]
+        row = selector.row(top, state)
+        best = row[actions].max()
+        # On a tie the goal itself wins: an untrained row means "try it directly", not "the lowest id".
+        k = top if row[top] == best else actions[int(np.argmax(row[actions]))]
         chain.append(k)
         state |= 1 << k
     return chain

@@ -102,6 +102,7 @@ def discovery_figure(summary: dict) -> Figure:
 
 
 def _chain_row(ax, y: float, label: str, chain: list[str], color: str) -> None:
+    """One learned chain drawn as boxes and arrows."""
     ax.text(0, y, label, ha="right", va="center", fontsize=8)
     for k, node in enumerate(chain):
         ax.text(0.3 + k * 0.9, y, node, ha="center", va="center", fontsize=8,
@@ -130,16 +131,19 @@ def curricula_figure(summary: dict, scenario: Scenario) -> Figure:
             for i, system in enumerate(systems):
                 found = summary["systems"][system]["curricula"][k].get(goal) if k < len(
                     summary["systems"][system]["curricula"]) else None
-                chain, count = (found[0].split(">"), found[1]) if found else (["(not discovered)"], 0)
-                _chain_row(ax, y, f"{system} ({count}/{len(summary['systems'][system]['seeds'])})", chain,
-                           _color(system, i))
+                label = f"{system} ({found[1] if found else 0}/{len(summary['systems'][system]['seeds'])})"
+                if found:
+                    _chain_row(ax, y, label, found[0].split(">"), _color(system, i))
+                else:
+                    ax.text(0, y, label, ha="right", va="center", fontsize=8)
+                    ax.text(0.1, y, "not discovered", va="center", fontsize=8, color="0.5", style="italic")
                 y -= 1
             y -= 0.4
         ax.set_xlim(-2.2, 7)
         ax.set_ylim(y, 1)
         ax.axis("off")
         ax.set_title(f"phase {k}: learned sub-goal chains (greedy, from the all-false state)", fontsize=9)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.95, bottom=0.02, wspace=0.25)
     return fig
 
 
