@@ -20,7 +20,7 @@ from ..config import AgentConfig
 from ..seeding import Rngs
 from . import goal_matching
 from .competence import Competence
-from .experts import UtilityModel, WorldModel, brownian, candidate_actions, novelty
+from .experts import CandidatePool, UtilityModel, WorldModel, brownian, novelty
 from .goal_discovery import GoalRepresentationMap, detect
 from .goal_selector import GoalSelector
 from .motivation_selector import COMPETENCE, DISCOVERY, MotivationSelector
@@ -96,6 +96,7 @@ class HGrailAgent:
         self.state_selector = StateSelector()
         self.world_model = WorldModel(self.n_obs, self.low.size, config.experts.world_model_ridge,
                                       config.experts.world_model_refit)
+        self.candidates = CandidatePool(config.experts.n_candidates, self.low, self.high)
         self.utilities: list[UtilityModel] = []
         self.learning = True
         self.steps = 0
@@ -170,7 +171,7 @@ class HGrailAgent:
         for step in range(self.config.max_trial_steps):
             visited[step % cfg.novelty_memory] = self.x
             # 1. Act: the expert's best candidate, or the most novel one (Brownian when frozen).
-            candidates = candidate_actions(cfg.n_candidates, self.low, self.high, self.rngs.expert)
+            candidates = self.candidates.draw(self.rngs.expert)
             predicted = self.world_model.predict(self.x, candidates)
             u = self.utilities[subgoal](predicted) if subgoal is not None else np.zeros(len(candidates))
             best = int(np.argmax(u))

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ExpertConfig", "WorldModel", "UtilityModel", "candidate_actions", "novelty", "brownian"]
+__all__ = ["ExpertConfig", "WorldModel", "UtilityModel", "CandidatePool", "candidate_actions", "novelty", "brownian"]
 
 Array = NDArray[np.float64]
 
@@ -66,14 +66,32 @@ def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator)
     if low.size == 1:
         return rng.uniform(low[0], high[0], (n, 1))
     actions = rng.standard_normal((n, low.size))
-    actions /= np.sqrt((actions * actions).sum(1))[:, None] + 1e-12
+    actions /= np.sqrt(np.einsum("ij,ij->i", actions, actions))[:, None] + 1e-12
     return actions
+
+
+class CandidatePool:
+    """Candidate actions drawn ``block`` steps at a time: one generator call instead of one per step."""
+
+    def __init__(self, n: int, low: Array, high: Array, block: int = 256) -> None:
+        self.n, self.low, self.high, self.block = n, low, high, block
+        self._pool: Array = np.empty((0, n, low.size))
+        self._next = 0
+
+    def draw(self, rng: np.random.Generator) -> Array:
+        """The next ``(n, action_dim)`` set of candidates."""
+        if self._next == len(self._pool):
+            flat = candidate_actions(self.n * self.block, self.low, self.high, rng)
+            self._pool, self._next = flat.reshape(self.block, self.n, -1), 0
+        self._next += 1
+        return self._pool[self._next - 1]
 
 
 def novelty(predicted: Array, visited: Array) -> Array:
     """Mean of distance^0.5 from each predicted perception (rows) to the visited ones."""
-    d2 = (predicted**2).sum(1)[:, None] + (visited**2).sum(1)[None, :] - 2.0 * predicted @ visited.T
-    return np.sqrt(np.sqrt(np.maximum(d2, 0.0))).mean(axis=1)
+    d2 = np.einsum("ij,ij->i", predicted, predicted)[:, None] + np.einsum("ij,ij->i", visited, visited)
+    d2 -= 2.0 * predicted @ visited.T
+    return np.sqrt(np.sqrt(np.maximum(d2, 0.0, out=d2), out=d2), out=d2).sum(axis=1) / visited.shape[0]
 
 
 def brownian(previous: Array, steps_left: int, low: Array, high: Array,
@@ -97,15 +115,22 @@ class WorldModel:
         self._xtx = np.eye(n) * ridge
         self._xty = np.zeros((n, n_obs))
         self.weights = np.zeros((n, n_obs))
-        self._refit, self._pending = refit, 0
+        # Transitions wait here and enter the normal equations as one matrix product per refit.
+        self._features = np.ones((refit, n))
+        self._deltas = np.zeros((refit, n_obs))
+        self._n_obs, self._pending = n_obs, 0
 
     def learn(self, x: Array, a: Array, x_next: Array) -> None:
         """Add one transition."""
-        f = np.concatenate((x, a, (1.0,)))
-        self._xtx += np.outer(f, f)
-        self._xty += np.outer(f, x_next - x)
+        i, n_obs = self._pending, self._n_obs
+        self._features[i, :n_obs] = x
+        self._features[i, n_obs:-1] = a
+        self._deltas[i] = x_next - x
         self._pending += 1
-        if self._pending >= self._refit:
+        if self._pending == len(self._features):
+            f = self._features
+            self._xtx += f.T @ f
+            self._xty += f.T @ self._deltas
             self.weights = np.linalg.solve(self._xtx, self._xty)
             self._pending = 0
 

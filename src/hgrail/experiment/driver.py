@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..agent.agent import EpochRecord, HGrailAgent
+from ..agent.experts import CandidatePool
 from ..agent.motivation_selector import COMPETENCE
 from ..agent.subgoal_selector import greedy_chain
 from ..config import ExperimentConfig
@@ -64,6 +65,7 @@ class Run:
         self.agent = HGrailAgent(config.agent, self.env.observation_space, self.env.action_space, rngs)
         self.env.reset(seed=rngs.env)
         self.eval_rngs = make_rngs(eval_seed)
+        self.eval_candidates = CandidatePool(config.agent.experts.n_candidates, self.agent.low, self.agent.high)
         self.result = RunResult()
         self.phase = -1
         self.epoch = 0  #: the next epoch to run
@@ -120,7 +122,8 @@ class Run:
         """Frozen test epochs for every ground-truth goal present in the current phase."""
         agent, env, result = self.agent, self.env, self.result
         saved_env, saved_rngs, saved_steps = env.unwrapped.get_state(), agent.rngs, agent.steps
-        agent.learning, agent.rngs = False, self.eval_rngs
+        saved_candidates = agent.candidates
+        agent.learning, agent.rngs, agent.candidates = False, self.eval_rngs, self.eval_candidates
         agent_goal = {gt: a for a, gt in sorted(result.goal_map.items(), reverse=True)}
         for goal in self.scenario.goals:
             if not self.scenario.goal_present(goal, self.phase):
@@ -138,7 +141,7 @@ class Run:
                                       "agent_goal": -1 if mine is None else mine,
                                       "score": successes / self.config.eval_epochs})
         env.unwrapped.set_state(saved_env)
-        agent.learning, agent.rngs, agent.steps = True, saved_rngs, saved_steps
+        agent.learning, agent.rngs, agent.steps, agent.candidates = True, saved_rngs, saved_steps, saved_candidates
         result.eval_steps += env.steps - saved_steps
         # Forget the test epochs' steps: the agent's and the recorder's step counts stay aligned.
         env.steps = saved_steps
@@ -146,7 +149,8 @@ class Run:
 
     # --- checkpoints: the env is stored as its exact state, and rebuilt --------------------------
     def _make_env(self) -> GroundTruthRecorder:
-        return GroundTruthRecorder(make_env(self.scenario, image_noise=self.config.image_noise))
+        # The bare env: gymnasium.make's order-enforcing wrapper costs more per step than it protects here.
+        return GroundTruthRecorder(make_env(self.scenario, image_noise=self.config.image_noise).unwrapped)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
