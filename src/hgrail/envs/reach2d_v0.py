@@ -24,14 +24,14 @@ from numpy.typing import NDArray
 
 from ..scenarios import Scenario
 from .rendering import TopCamera
-from .scene import Scene, resolve_scenario
+from .scene import Scene, SceneEnvMixin, is_partial_reset, resolve_scenario
 
 __all__ = ["Reach2DEnv"]
 
 _PLANE = (245, 245, 240)
 
 
-class Reach2DEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
+class Reach2DEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
     """The ICDL-2022 plane with six interdependent balls.
 
     Parameters
@@ -79,11 +79,7 @@ class Reach2DEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Full reset, or a partial one with ``options={"partial": True}`` (balls and heading kept)."""
         super().reset(seed=seed)
-        options = options or {}
-        if set(options) - {"partial"}:
-            raise ValueError(f"unknown reset option {sorted(set(options) - {'partial'})[0]!r}; "
-                             "the only option is 'partial'")
-        partial = bool(options.get("partial", False))
+        partial = is_partial_reset(options)
         if seed is not None:
             self.heading = 0.0  # a seeded reset restarts the env from scratch
         if not partial:
@@ -113,14 +109,7 @@ class Reach2DEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
             self._sync()
         return self._observation(), 0.0, False, False, self.scene.info(events)
 
-    def render(self) -> NDArray[np.uint8] | None:
-        """The noiseless camera frame (``render_mode="rgb_array"``)."""
-        return self.scene.clean_frame.copy() if self.render_mode == "rgb_array" else None
 
-    def set_phase(self, index: int) -> None:
-        """Switch to phase ``index`` of the schedule (for the experiment driver only)."""
-        self.scene.set_phase(index)
-        self._sync()
 
     def get_state(self) -> dict[str, Any]:
         """Exact snapshot: end effector, heading, scene and the env's random generator."""

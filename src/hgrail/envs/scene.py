@@ -17,7 +17,7 @@ from ..scenarios import Scenario, ScenarioError, load_scenario
 from ..scenarios.world import START, Contact, WorldState
 from .rendering import TopCamera, draw_scene
 
-__all__ = ["Scene", "resolve_scenario"]
+__all__ = ["Scene", "SceneEnvMixin", "resolve_scenario", "is_partial_reset"]
 
 
 def resolve_scenario(scenario: str | Scenario, env: str) -> Scenario:
@@ -27,6 +27,31 @@ def resolve_scenario(scenario: str | Scenario, env: str) -> Scenario:
         raise ScenarioError(f"{loaded.source}: env: scenario is for env {loaded.env!r}, not {env!r}; "
                             f"use the matching environment")
     return loaded
+
+
+def is_partial_reset(options: dict[str, Any] | None) -> bool:
+    """Read the reset options of an env built on a :class:`Scene`: only ``partial`` exists."""
+    options = options or {}
+    unknown = set(options) - {"partial"}
+    if unknown:
+        raise ValueError(f"unknown reset option {sorted(unknown)[0]!r}; the only option is 'partial'")
+    return bool(options.get("partial", False))
+
+
+class SceneEnvMixin:
+    """What every env built on a :class:`Scene` does the same way (needs ``scene``, ``render_mode``, ``_sync``)."""
+
+    scene: Scene
+    render_mode: str | None
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The noiseless camera frame (``render_mode="rgb_array"``)."""
+        return self.scene.clean_frame.copy() if self.render_mode == "rgb_array" else None
+
+    def set_phase(self, index: int) -> None:
+        """Switch to phase ``index`` of the scenario's schedule (for the experiment driver only)."""
+        self.scene.set_phase(index)
+        self._sync()  # type: ignore[attr-defined]  # each env recomputes what depends on the scene
 
 
 class Scene:

@@ -23,14 +23,14 @@ from numpy.typing import NDArray
 from ..scenarios import Scenario
 from ..scenarios.world import Contact
 from .rendering import TopCamera
-from .scene import Scene, resolve_scenario
+from .scene import Scene, SceneEnvMixin, is_partial_reset, resolve_scenario
 
 __all__ = ["TabletopEnv"]
 
 _TABLE = (150, 138, 120)
 
 
-class TabletopEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
+class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
     """Kinematic twin of the H-GRAIL UR5e tabletop.
 
     Parameters
@@ -100,11 +100,7 @@ class TabletopEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
         in the gripper). Both put the end effector at a random point of the workspace at ``start_height``.
         """
         super().reset(seed=seed)
-        options = options or {}
-        unknown = set(options) - {"partial"}
-        if unknown:
-            raise ValueError(f"unknown reset option {sorted(unknown)[0]!r}; the only option is 'partial'")
-        if not options.get("partial", False):
+        if not is_partial_reset(options):
             self.scene.reset()
         xy = self.np_random.uniform(self._low[:2], self._high[:2])
         self.ee = (float(xy[0]), float(xy[1]), self.start_height)
@@ -132,15 +128,7 @@ class TabletopEnv(gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
             self._sync()
         return self._observation(), 0.0, False, False, self.scene.info(events)
 
-    def render(self) -> NDArray[np.uint8] | None:
-        """The noiseless camera frame (``render_mode="rgb_array"``)."""
-        return self.scene.clean_frame.copy() if self.render_mode == "rgb_array" else None
 
-    # --- experiment driver --------------------------------------------------------------------
-    def set_phase(self, index: int) -> None:
-        """Switch to phase ``index`` of the scenario's schedule (for the experiment driver only)."""
-        self.scene.set_phase(index)
-        self._sync()
 
     def get_state(self) -> dict[str, Any]:
         """Exact snapshot: end effector, scene, phase and the env's random generator."""

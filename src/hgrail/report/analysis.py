@@ -169,8 +169,10 @@ def _claims(systems: dict[str, dict], deep: list[str], never: int) -> list[dict]
         auc_p = _test(h["auc_phase0"], o["auc_phase0"])
         claims.append({
             "claim": 1, "against": other, "text": "reaches high competence sooner",
-            "hgrail": {"first_high_median": float(np.median(high_h)), "auc_phase0_mean": float(np.mean(h["auc_phase0"]))},
-            "baseline": {"first_high_median": float(np.median(high_o)), "auc_phase0_mean": float(np.mean(o["auc_phase0"]))},
+            "hgrail": {"first_high_median": float(np.median(high_h)),
+                       "auc_phase0_mean": float(np.mean(h["auc_phase0"]))},
+            "baseline": {"first_high_median": float(np.median(high_o)),
+                         "auc_phase0_mean": float(np.mean(o["auc_phase0"]))},
             "p_first_high": _test(high_h, high_o), "p_auc": auc_p,
             "holds": bool(np.median(high_h) < np.median(high_o) and _test(high_h, high_o) < 0.05),
         })
@@ -178,8 +180,10 @@ def _claims(systems: dict[str, dict], deep: list[str], never: int) -> list[dict]
             rec_h, rec_o = nan_to(h["recovery"]), nan_to(o["recovery"])
             claims.append({
                 "claim": 2, "against": other, "text": "recovers sooner after the change",
-                "hgrail": {"recovery_median": float(np.median(rec_h)), "recovered": sum(not math.isnan(x) for x in h["recovery"])},
-                "baseline": {"recovery_median": float(np.median(rec_o)), "recovered": sum(not math.isnan(x) for x in o["recovery"])},
+                "hgrail": {"recovery_median": float(np.median(rec_h)),
+                           "recovered": sum(not math.isnan(x) for x in h["recovery"])},
+                "baseline": {"recovery_median": float(np.median(rec_o)),
+                             "recovered": sum(not math.isnan(x) for x in o["recovery"])},
                 "p": _test(rec_h, rec_o),
                 "holds": bool(np.median(rec_h) < np.median(rec_o) and _test(rec_h, rec_o) < 0.05),
             })

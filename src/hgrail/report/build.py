@@ -29,68 +29,72 @@ def _p(v: float) -> str:
     return "-" if math.isnan(v) else (f"{v:.2g}" if v >= 0.001 else f"{v:.1e}")
 
 
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
+
+
+def _claim_cells(c: dict, fmt, threshold: float) -> list[str]:
+    if c["claim"] == 1:
+        h, b = (f"first >= {threshold}: {fmt(c[k]['first_high_median'])}; "
+                f"phase-0 mean {c[k]['auc_phase0_mean']:.2f}" for k in ("hgrail", "baseline"))
+        p = f"{_p(c['p_first_high'])} (mean: {_p(c['p_auc'])})"
+    elif c["claim"] == 2:
+        h, b = (f"{fmt(c[k]['recovery_median'])} ({c[k]['recovered']} recovered)" for k in ("hgrail", "baseline"))
+        p = _p(c["p"])
+    else:
+        h, b = (f"median {fmt(c[k]['median'])} ({c[k]['n']} found)" for k in ("hgrail", "baseline"))
+        p = _p(c["p"])
+    return [f"{c['claim']}: {c['text']}", c["against"], h, b, p, "yes" if c["holds"] else "no"]
+
+
 def summary_markdown(s: dict) -> str:
     """The tables of the report as Markdown."""
     systems = list(s["systems"])
 
-    def _fmt(v: float | None, digits: int = 0) -> str:  # noqa: F811 (epochs past the end read "never")
+    def fmt(v: float | None, digits: int = 0) -> str:  # epochs past the end read "never"
         if v is not None and not (isinstance(v, float) and math.isnan(v)) and v > s["epochs"]:
             return "never"
         return _fmt_number(v, digits)
 
     runs = ", ".join(f"{k} (n={len(v['seeds'])})" for k, v in s["systems"].items())
     out = [f"# H-GRAIL report: {s['scenario']}", "",
-           f"{runs}; {s['epochs']} epochs; "
-           f"scenario change at {', '.join(map(str, s['changes'])) or 'none'}; high competence = {s['threshold']}.", ""]
+           f"{runs}; {s['epochs']} epochs; scenario change at {', '.join(map(str, s['changes'])) or 'none'}; "
+           f"high competence = {s['threshold']}.", ""]
     if s["unfinished"]:
         out += [f"Unfinished runs (not included): {', '.join(s['unfinished'])}", ""]
     if s["claims"]:
-        out += ["## The claims of SPEC §8 (H-GRAIL vs each baseline, two-sided Mann-Whitney)", "",
-                "| claim | against | H-GRAIL | baseline | p | holds |", "|---|---|---|---|---|---|"]
-        for c in s["claims"]:
-            if c["claim"] == 1:
-                h, b = (f"first >= {s['threshold']}: {_fmt(c[k]['first_high_median'])}; "
-                        f"phase-0 mean {c[k]['auc_phase0_mean']:.2f}" for k in ("hgrail", "baseline"))
-                p = f"{_p(c['p_first_high'])} (mean: {_p(c['p_auc'])})"
-            elif c["claim"] == 2:
-                h = f"{_fmt(c['hgrail']['recovery_median'])} epochs ({c['hgrail']['recovered']} recovered)"
-                b = f"{_fmt(c['baseline']['recovery_median'])} epochs ({c['baseline']['recovered']} recovered)"
-                p = _p(c["p"])
-            else:
-                h = f"median {_fmt(c['hgrail']['median'])} ({c['hgrail']['n']} found)"
-                b = f"median {_fmt(c['baseline']['median'])} ({c['baseline']['n']} found)"
-                p = _p(c["p"])
-            out.append(f"| {c['claim']}: {c['text']} | {c['against']} | {h} | {b} | {p} | {'yes' if c['holds'] else 'no'} |")
+        out += ["## The claims of SPEC §8 (H-GRAIL vs each baseline, two-sided Mann-Whitney)", ""]
+        out += _table(["claim", "against", "H-GRAIL", "baseline", "p", "holds"],
+                      [_claim_cells(c, fmt, s["threshold"]) for c in s["claims"]])
         out += ["", f"Epochs never reached count as {s['epochs'] + 1} (ranked last).", ""]
-    out += ["## Discovery epochs (median [IQR], discovered/seeds)", "",
-            "| goal | " + " | ".join(systems) + " |", "|---|" + "---|" * len(systems)]
+    out += ["## Discovery epochs (median [IQR], discovered/seeds)", ""]
+    rows = []
     for g in s["goals"]:
-        cells = []
+        cells = [g]
         for system in systems:
             d = s["systems"][system]["discovery"][g]
             med, q1, q3 = d["median_iqr"]
-            cells.append(f"{_fmt(med)} [{_fmt(q1)}-{_fmt(q3)}] ({d['n']}/{len(d['per_seed'])})")
-        out.append(f"| {g} | " + " | ".join(cells) + " |")
-    n_phases = len(s["changes"]) + 1
-    out += ["", "## Competence over the discoverable goals at the end of each phase (mean; min-max over seeds)", "",
-            "| system | " + " | ".join(f"phase {k} (epoch {s['systems'][systems[0]]['phase_end'][k]['epoch']})"
-                                     for k in range(n_phases)) + " |", "|---|" + "---|" * n_phases]
-    for system in systems:
-        cells = [f"{pe['mean']:.2f} ({min(pe['per_seed']):.2f}-{max(pe['per_seed']):.2f})"
-                 for pe in s["systems"][system]["phase_end"]]
-        out.append(f"| {system} | " + " | ".join(cells) + " |")
+            cells.append(f"{fmt(med)} [{fmt(q1)}-{fmt(q3)}] ({d['n']}/{len(d['per_seed'])})")
+        rows.append(cells)
+    out += _table(["goal", *systems], rows)
+    ends = s["systems"][systems[0]]["phase_end"]
+    out += ["", "## Competence over the discoverable goals at the end of each phase (mean; min-max over seeds)", ""]
+    out += _table(["system", *(f"phase {k} (epoch {pe['epoch']})" for k, pe in enumerate(ends))],
+                  [[system, *(f"{pe['mean']:.2f} ({min(pe['per_seed']):.2f}-{max(pe['per_seed']):.2f})"
+                              for pe in s["systems"][system]["phase_end"])] for system in systems])
     if s["changes"]:
-        out += ["", f"## Epochs to recover to {s['threshold']} after the change at {s['changes'][0]}", "",
-                "| system | median | recovered | per seed |", "|---|---|---|---|"]
+        out += ["", f"## Epochs to recover to {s['threshold']} after the change at {s['changes'][0]}", ""]
+        rows = []
         for system in systems:
             rec = s["systems"][system]["recovery"]
-            ok = [x for x in rec if not math.isnan(x)]
-            med = sorted(ok)[len(ok) // 2] if ok else math.nan
-            out.append(f"| {system} | {_fmt(med)} | {len(ok)}/{len(rec)} | {', '.join(_fmt(x) for x in rec)} |")
-    out += ["", "## Cost", "", "| system | wall time per run (s) |", "|---|---|"]
-    for system in systems:
-        w = s["systems"][system]["wall_time_s"]
-        out.append(f"| {system} | {sum(w) / len(w):.1f} (min {min(w):.1f}, max {max(w):.1f}) |")
+            ok = sorted(x for x in rec if not math.isnan(x))
+            rows.append([system, fmt(ok[len(ok) // 2] if ok else math.nan), f"{len(ok)}/{len(rec)}",
+                         ", ".join(fmt(x) for x in rec)])
+        out += _table(["system", "median", "recovered", "per seed"], rows)
+    out += ["", "## Cost", ""]
+    out += _table(["system", "wall time per run (s)"],
+                  [[system, f"{sum(w) / len(w):.1f} (min {min(w):.1f}, max {max(w):.1f})"]
+                   for system in systems for w in [s["systems"][system]["wall_time_s"]]])
     return "\n".join(out) + "\n"
 
 
@@ -141,32 +145,31 @@ def _atomic(path: Path, write) -> None:
     os.replace(tmp, path)
 
 
-def _html(summary: dict, markdown: str, images: dict[str, str]) -> str:
-    """A single file that opens offline: figures embedded as base64, tables rendered from the Markdown."""
-    body = []
+def _markdown_to_html(markdown: str) -> str:
+    """Just what summary_markdown writes: headings, paragraphs and pipe tables."""
+    parts, rows = [], []
     for line in markdown.splitlines():
-        if line.startswith("# "):
-            body.append(f"<h1>{html.escape(line[2:])}</h1>")
-        elif line.startswith("## "):
-            body.append(f"<h2>{html.escape(line[3:])}</h2>")
-        elif line.startswith("|---"):
-            continue
-        elif line.startswith("|"):
-            cells = [html.escape(c.strip()) for c in line.strip("|").split("|")]
-            body.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-        elif line:
-            body.append(f"<p>{html.escape(line)}</p>")
-    text, rows = [], []
-    for part in body:  # group consecutive rows into tables
-        if part.startswith("<tr>"):
-            rows.append(part)
+        if line.startswith("|"):
+            if not line.startswith("|---"):
+                rows.append("<tr>" + "".join(f"<td>{html.escape(c.strip())}</td>" for c in line.strip("|").split("|"))
+                            + "</tr>")
             continue
         if rows:
-            text.append("<table>" + "".join(rows) + "</table>")
+            parts.append("<table>" + "".join(rows) + "</table>")
             rows = []
-        text.append(part)
+        if line.startswith("## "):
+            parts.append(f"<h2>{html.escape(line[3:])}</h2>")
+        elif line.startswith("# "):
+            parts.append(f"<h1>{html.escape(line[2:])}</h1>")
+        elif line:
+            parts.append(f"<p>{html.escape(line)}</p>")
     if rows:
-        text.append("<table>" + "".join(rows) + "</table>")
+        parts.append("<table>" + "".join(rows) + "</table>")
+    return "".join(parts)
+
+
+def _html(summary: dict, markdown: str, images: dict[str, str]) -> str:
+    """A single file that opens offline: figures embedded as base64, tables rendered from the Markdown."""
     figs = "".join(f"<figure><img alt='{html.escape(t)}' src='data:image/png;base64,{images[n]}'>"
                    f"<figcaption>{html.escape(t)}</figcaption></figure>" for n, t in FIGURES.items())
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
@@ -174,4 +177,4 @@ def _html(summary: dict, markdown: str, images: dict[str, str]) -> str:
              "tr:first-child td{font-weight:bold;background:#f3f3f3}img{max-width:100%}figcaption{color:#555}")
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>H-GRAIL report: "
             f"{html.escape(summary['scenario'])}</title><style>{style}</style></head><body>"
-            + "".join(text) + figs + "</body></html>\n")
+            + _markdown_to_html(markdown) + figs + "</body></html>\n")

@@ -26,7 +26,7 @@ def _color(system: str, i: int) -> str:
 def _mark_changes(ax, changes: list[int]) -> None:
     for c in changes:
         ax.axvline(c, color="0.4", linestyle="--", linewidth=1)
-        ax.text(c, 1.02, " change", color="0.3", fontsize=8, va="bottom")
+        ax.text(c, 0.98, " change", color="0.3", fontsize=8, va="top", transform=ax.get_xaxis_transform())
 
 
 def competence_figure(summary: dict) -> Figure:

@@ -1,0 +1,51 @@
+"""Wall time of the full default protocol (issue: reproduce, target <= 10 minutes on 2 cores for 30 runs).
+
+Usage: python benchmarks/reproduce_speed.py [--out DIR] [--jobs 2] [--seeds 0-9] [--epochs N]
+
+Runs ``hgrail reproduce`` (hgrail, s-gd, rnd-gd x seeds x epochs on rldm2025-tabletop) into a fresh
+folder and prints the wall time of the runs and of the report, and the mean time per run by system.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from hgrail.cli import main as hgrail
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=None, help="experiment folder (default: a temporary one)")
+    parser.add_argument("--jobs", default="2")
+    parser.add_argument("--seeds", default="0-9")
+    parser.add_argument("--epochs", default=None)
+    args = parser.parse_args()
+    out = args.out or Path(tempfile.mkdtemp(prefix="hgrail-reproduce-")) / "exp"
+    if out.exists():
+        shutil.rmtree(out)
+    argv = ["reproduce", "--out", str(out), "--jobs", args.jobs, "--seeds", args.seeds, "--no-report"]
+    if args.epochs:
+        argv += ["--epochs", args.epochs]
+    t0 = time.perf_counter()
+    code = hgrail(argv)
+    t_runs = time.perf_counter() - t0
+    code = code or hgrail(["report", str(out)])
+    t_all = time.perf_counter() - t0
+    per_system: dict[str, list[float]] = {}
+    for meta in out.glob("runs/*/seed_*/meta.json"):
+        per_system.setdefault(meta.parent.parent.name, []).append(json.loads(meta.read_text())["wall_time_s"])
+    n = sum(len(v) for v in per_system.values())
+    print(f"{n} runs with {args.jobs} workers: runs {t_runs / 60:.1f} min, with the report {t_all / 60:.1f} min "
+          f"(target <= 10 min); exit code {code}")
+    for system, times in sorted(per_system.items()):
+        print(f"  {system:<8} {sum(times) / len(times):6.1f} s per run (in a worker)")
+    print(f"experiment folder: {out}")
+
+
+if __name__ == "__main__":
+    main()
