@@ -72,8 +72,6 @@ def test_report_html_is_self_contained(experiment):
     assert "H-GRAIL report" in (report / "summary.md").read_text()
 
 
-@pytest.mark.xfail(strict=True, reason="build.py: json.dumps(default=_json) never calls _json for float NaN, "
-                                       "so summary.json holds bare NaN tokens (not valid JSON)")
 def test_summary_json_is_strict_json(experiment):
     text = (experiment / "report/summary.json").read_text()
 

@@ -212,7 +212,8 @@ def _parse_seeds(text: str) -> tuple[int, ...]:
     except ValueError:
         raise UsageError(f"--seeds {text!r}: write a range '0-9', a list '0,3,7' or a count '5'") from None
     if not seeds or min(seeds) < 0:
-        raise UsageError(f"--seeds {text!r}: gives no valid (non-negative) seed")
+        raise UsageError(f"--seeds {text!r}: gives no valid seed (a single number is a count; "
+                         "write 0-0 for seed 0 alone)")
     return seeds
 
 

@@ -39,6 +39,10 @@ class AgentConfig:
     """Steps per trial."""
     max_trials_per_epoch: int = 8
     """Trials per epoch."""
+    goals: str = "discovered"
+    """discovered (from camera frames) or given (preloaded from the scenario, as the ICDL-2022 code does)."""
+    world_model: str = "learned"
+    """learned (online, from every transition) or exact (the env's own forward model, where it has one)."""
     goal_discovery: GoalDiscoveryConfig = field(default_factory=GoalDiscoveryConfig)
     goal_matching: GoalMatchingConfig = field(default_factory=GoalMatchingConfig)
     competence: CompetenceConfig = field(default_factory=CompetenceConfig)
@@ -50,6 +54,8 @@ class AgentConfig:
     def __post_init__(self) -> None:
         if self.max_trial_steps < 1 or self.max_trials_per_epoch < 1:
             raise ConfigError("max_trial_steps and max_trials_per_epoch must be >= 1")
+        if self.goals not in ("discovered", "given") or self.world_model not in ("learned", "exact"):
+            raise ConfigError("agent.goals must be discovered|given and agent.world_model learned|exact")
 
 
 SYSTEMS: dict[str, dict[str, Any]] = {
@@ -60,6 +66,9 @@ SYSTEMS: dict[str, dict[str, Any]] = {
     "hgrail-fixed-temperature": {"subgoal_selector.mode": "fixed"},
     "hgrail-flat": {"subgoal_selector.mode": "flat"},
     "hgrail-random-goal": {"goal_selector.mode": "random"},
+    # the authors' ICDL-2022 code: goals preloaded, no Motivation or State Selector, the exact forward model
+    "icdl2022": {"use_motivation_selector": False, "use_state_selector": False, "goals": "given",
+                 "world_model": "exact"},
 }
 
 

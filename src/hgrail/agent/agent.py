@@ -11,6 +11,7 @@ The agent sees only observations and actions (``perception``, ``image``): never 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -21,7 +22,7 @@ from ..seeding import Rngs
 from . import goal_matching
 from .competence import Competence
 from .experts import CandidatePool, UtilityModel, WorldModel, brownian, novelty
-from .goal_discovery import GoalRepresentationMap, detect
+from .goal_discovery import GoalRepresentation, GoalRepresentationMap, detect
 from .goal_selector import GoalSelector
 from .motivation_selector import COMPETENCE, DISCOVERY, MotivationSelector
 from .state_selector import StateSelector
@@ -68,6 +69,14 @@ class EpochRecord:
         return sum(t.steps for t in self.trials)
 
 
+class ForwardModel(Protocol):
+    """What the experts need of a world model."""
+
+    def predict(self, x: NDArray[np.float64], actions: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+    def learn(self, x: NDArray[np.float64], a: NDArray[np.float64], x_next: NDArray[np.float64]) -> None: ...
+
+
 class HGrailAgent:
     """H-GRAIL (and, by its switches, S-GD and Rnd-GD).
 
@@ -79,10 +88,12 @@ class HGrailAgent:
         The env's spaces: a ``Dict(perception, image)`` and a ``Box``.
     rngs
         One generator per component.
+    world_model
+        A forward model to use instead of the learned one (e.g. an env's exact model).
     """
 
     def __init__(self, config: AgentConfig, observation_space: gym.spaces.Dict, action_space: gym.spaces.Box,
-                 rngs: Rngs) -> None:
+                 rngs: Rngs, world_model: ForwardModel | None = None) -> None:
         self.config = config
         self.rngs = rngs
         self.n_obs = int(observation_space["perception"].shape[0])
@@ -94,8 +105,8 @@ class HGrailAgent:
         self.goal_selector = GoalSelector(config.goal_selector)
         self.subgoal_selector = SubGoalSelector(config.subgoal_selector)
         self.state_selector = StateSelector()
-        self.world_model = WorldModel(self.n_obs, self.low.size, config.experts.world_model_ridge,
-                                      config.experts.world_model_refit)
+        self.world_model: ForwardModel = world_model or WorldModel(
+            self.n_obs, self.low.size, config.experts.world_model_ridge, config.experts.world_model_refit)
         self.candidates = CandidatePool(config.experts.n_candidates, self.low, self.high)
         self.utilities: list[UtilityModel] = []
         self.learning = True
@@ -247,13 +258,19 @@ class HGrailAgent:
         else:
             change = detect(self._frame, frame, self.config.goal_discovery)
             if change is not None:
-                if self.learning and goal_matching.same_goal(change, self.grm.goals, frame,
-                                                             self.config.goal_matching) is None:
+                discovering = self.learning and self.config.goals == "discovered"
+                if discovering and goal_matching.same_goal(change, self.grm.goals, frame,
+                                                           self.config.goal_matching) is None:
                     self._add_goal(change)
                 self.flags = goal_matching.flags(frame, self.grm.goals, self.config.goal_matching)
         self._frame = frame
 
-    def _add_goal(self, change) -> None:
+    def preload_goals(self, goals: list[GoalRepresentation]) -> None:
+        """Give the agent its goals instead of discovering them (``goals = "given"``)."""
+        for goal in goals:
+            self._add_goal(goal)
+
+    def _add_goal(self, change: GoalRepresentation) -> None:
         goal = self.grm.add(change, self.epoch)
         self.competence.add_goal()
         self.goal_selector.add_goal()

@@ -111,6 +111,26 @@ class Reach2DEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.floa
 
 
 
+    def predict_perception(self, actions: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The env's exact forward model: the next perception for each candidate action, from now.
+
+        The authors' experts scored candidates with this hand-coded model (SPEC §5.7); the
+        ``icdl2022`` preset hands it to the agent. Ball bits are predicted unchanged.
+        """
+        a = np.asarray(actions, dtype=np.float64).reshape(-1)
+        rad = np.radians((self.heading + self.max_turn * np.clip(a, -1.0, 1.0)) % 360.0)
+        x = self.ee[0] + self.move * np.cos(rad)
+        y = self.ee[1] + self.move * np.sin(rad)
+        x0, x1, y0, y1 = self._bounds
+        refused = (x < x0) | (x > x1) | (y < y0) | (y > y1)
+        x[refused], y[refused] = self.ee  # a refused move stays put
+        out = np.empty((a.size, 2 * len(self._balls)))
+        n = len(self._balls)
+        out[:, :n] = np.hypot(self._centres[:, 0] - x[:, None], self._centres[:, 1] - y[:, None])
+        out[:, :n] /= self.normaliser
+        out[:, n:] = self._lit_bits
+        return out
+
     def get_state(self) -> dict[str, Any]:
         """Exact snapshot: end effector, heading, scene and the env's random generator."""
         return {"ee": list(self.ee), "heading": self.heading, "scene": self.scene.get_state(),

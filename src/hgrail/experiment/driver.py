@@ -24,10 +24,11 @@ from ..agent.agent import EpochRecord, HGrailAgent
 from ..agent.experts import CandidatePool
 from ..agent.motivation_selector import COMPETENCE
 from ..agent.subgoal_selector import greedy_chain
-from ..config import ExperimentConfig
+from ..config import ConfigError, ExperimentConfig
 from ..envs import make_env
 from ..scenarios import Scenario, load_scenario
 from ..seeding import make_rngs
+from .given import EnvForwardModel, given_goals
 from .ground_truth import GroundTruthRecorder
 
 __all__ = ["RunResult", "Run", "run_experiment", "scaled_phase_starts"]
@@ -62,13 +63,27 @@ class Run:
         agent_seed, eval_seed = np.random.SeedSequence(config.seed).spawn(2)
         rngs = make_rngs(agent_seed)
         self.env = self._make_env()
-        self.agent = HGrailAgent(config.agent, self.env.observation_space, self.env.action_space, rngs)
+        self.agent = HGrailAgent(config.agent, self.env.observation_space, self.env.action_space, rngs,
+                                 world_model=self._exact_model())
         self.env.reset(seed=rngs.env)
         self.eval_rngs = make_rngs(eval_seed)
         self.eval_candidates = CandidatePool(config.agent.experts.n_candidates, self.agent.low, self.agent.high)
         self.result = RunResult()
         self.phase = -1
         self.epoch = 0  #: the next epoch to run
+        if config.agent.goals == "given":
+            self.agent.preload_goals(given_goals(self.env, self.scenario, config.agent.goal_discovery))
+            for i, goal in enumerate(self.scenario.goals):
+                self.result.goal_map[i] = goal.name
+                self.result.events.append(_event(0, "discovery", goal=i, ground_truth=goal.name, detail="given"))
+
+    def _exact_model(self) -> EnvForwardModel | None:
+        if self.config.agent.world_model != "exact":
+            return None
+        if not hasattr(self.env.unwrapped, "predict_perception"):
+            raise ConfigError(f"agent.world_model=exact: env {self.scenario.env!r} has no exact forward model; "
+                              "use agent.world_model=learned")
+        return EnvForwardModel(self.env)
 
     @property
     def done(self) -> bool:

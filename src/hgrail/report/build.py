@@ -129,14 +129,20 @@ def build_report(folder: Path) -> Path:
         plt.close(fig)
         images[name] = base64.b64encode((out / f"{name}.png").read_bytes()).decode()
     markdown = summary_markdown(summary)
-    _atomic(out / "summary.json", lambda p: p.write_text(json.dumps(summary, indent=1, default=_json) + "\n"))
+    _atomic(out / "summary.json",
+            lambda p: p.write_text(json.dumps(_strict(summary), indent=1, allow_nan=False) + "\n"))
     _atomic(out / "summary.md", lambda p: p.write_text(markdown))
     _atomic(out / "report.html", lambda p: p.write_text(_html(summary, markdown, images)))
     return out
 
 
-def _json(v):
-    return None if isinstance(v, float) and math.isnan(v) else str(v)
+def _strict(v):
+    """NaN (never reached, undiscovered) as null, so that summary.json is strict JSON."""
+    if isinstance(v, dict):
+        return {k: _strict(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_strict(x) for x in v]
+    return None if isinstance(v, float) and math.isnan(v) else v
 
 
 def _atomic(path: Path, write) -> None:
