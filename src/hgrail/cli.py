@@ -64,6 +64,14 @@ def _build_parser() -> argparse.ArgumentParser:
     res.add_argument("out", type=Path, help="the experiment folder")
     res.add_argument("--jobs", type=int, default=None)
     res.add_argument("--checkpoint-every", type=int, default=50)
+    ref = sub.add_parser("compare-reference",
+                         help="the icdl2022 preset (and full H-GRAIL) vs the authors' own code on icdl2022-reach")
+    ref.add_argument("--out", type=Path, required=True, help="experiment folder (re-run to resume)")
+    ref.add_argument("--seeds", default="3", help="seeds: a count '3', a range '0-4' or a list '0,3'")
+    ref.add_argument("--epochs", type=int, default=None, help="run length (default 3000, the scenario's)")
+    ref.add_argument("--systems", default="icdl2022,hgrail", help="our systems to compare (default both)")
+    ref.add_argument("--jobs", type=int, default=None)
+    ref.add_argument("--checkpoint-every", type=int, default=50)
     report = sub.add_parser("report", help="write DIR/report/ from the run folders of an experiment")
     report.add_argument("out", type=Path, help="the experiment folder")
 
@@ -83,7 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         handler = {"demo": _demo, "run": _run, "reproduce": _reproduce, "resume": _resume, "report": _report,
-                   "scenario": _scenario}[args.command]
+                   "compare-reference": _compare_reference, "scenario": _scenario}[args.command]
         return handler(args)
     except (UsageError, ScenarioError, ConfigError, RuntimeError) as err:
         # RuntimeError covers ExperimentError and CheckpointError: problems of the folder, not bugs
@@ -269,6 +277,25 @@ def _resume(args: argparse.Namespace) -> int:
     from .experiment.reproduce import load_plan
 
     return _execute(args.out, load_plan(args.out), args.jobs, args.checkpoint_every, True)
+
+
+def _compare_reference(args: argparse.Namespace) -> int:
+    from .experiment.reproduce import Plan
+
+    seeds = _parse_seeds(args.seeds)
+    if args.epochs is not None and args.epochs <= 0:
+        raise UsageError(f"--epochs must be positive, got {args.epochs}")
+    systems = tuple(s.strip() for s in args.systems.split(",") if s.strip())
+    plan = Plan("icdl2022-reach", systems, seeds, args.epochs or 0, ())
+    plan.configs()
+    _execute(args.out, plan, args.jobs, args.checkpoint_every, report=False)
+    try:
+        from .report.compare import compare
+    except ImportError as err:
+        raise UsageError(f"the comparison needs matplotlib ({err.name} missing); "
+                         "install the extra: pip install 'hgrail[report]'") from None
+    print(f"comparison: {compare(args.out)}")
+    return 0
 
 
 def _report(args: argparse.Namespace) -> int:

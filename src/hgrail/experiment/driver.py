@@ -179,6 +179,8 @@ class Run:
         self.env = self._make_env()
         self.env.unwrapped.set_state(env_state)
         self.env.steps, self.env.events_at, self.env.achieved = steps, events_at, achieved
+        if isinstance(self.agent.world_model, EnvForwardModel):
+            self.agent.world_model.bind(self.env)
 
 
 def _event(epoch: int, kind: str, **fields: Any) -> dict[str, Any]:

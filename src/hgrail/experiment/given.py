@@ -47,7 +47,14 @@ class EnvForwardModel:
     """The env's exact forward model (``env.predict_perception``) behind the agent's world-model protocol."""
 
     def __init__(self, env: gym.Env) -> None:
+        self.bind(env)
+
+    def bind(self, env: gym.Env) -> None:
+        """Predict with ``env`` (after a checkpoint is loaded, with the rebuilt env)."""
         self._predict = env.unwrapped.predict_perception
+
+    def __getstate__(self) -> dict:
+        return {}  # the env is checkpointed on its own; Run rebinds the model to the rebuilt env
 
     def predict(self, x: NDArray[np.float64], actions: NDArray[np.float64]) -> NDArray[np.float64]:
         """Next perceptions from the env's current state (``x`` is that state's perception)."""
