@@ -115,7 +115,8 @@ def compare(folder: Path) -> Path:
         lines.append(f"| {name} | {len(table)} | {_cell_mean(pm['epoch_1000'])} | {last} | {spe:.3f} | "
                      f"{REFERENCE_SECONDS_PER_EPOCH / spe:.0f}x |")
     lines += ["", "The authors' time per epoch is their phase-1 rate on this machine (0.95 s, evaluation included); "
-              "ours is the whole run's wall time divided by its epochs.", "", "![per-goal test successes](icdl2022.png)"]
+              "ours is the whole run's wall time divided by its epochs.", "",
+              "![per-goal test successes](icdl2022.png)"]
     fig = _figure(sources, goals)
     for ext in ("png", "svg"):
         fig.savefig(out / f"icdl2022.{ext}", dpi=110)
