@@ -1,0 +1,95 @@
+"""The icdl2022 preset (goals given, exact forward model) and the comparison with the authors' code."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from hgrail.cli import main
+from hgrail.config import ConfigError, ExperimentConfig, apply_overrides, system_config
+from hgrail.experiment.driver import Run
+from hgrail.experiment.given import EnvForwardModel
+from hgrail.report.compare import load_reference
+
+
+def short(system: str = "icdl2022", **kw) -> ExperimentConfig:
+    return ExperimentConfig(scenario="icdl2022-reach", system=system, epochs=30, eval_every=10, eval_epochs=2,
+                            agent=system_config(system), **kw)
+
+
+def test_preset_switches():
+    agent = system_config("icdl2022")
+    assert not agent.use_motivation_selector and not agent.use_state_selector
+    assert agent.goals == "given" and agent.world_model == "exact"
+
+
+def test_preset_runs_with_given_goals_and_the_exact_model():
+    run = Run(short())
+    assert isinstance(run.agent.world_model, EnvForwardModel)
+    assert run.result.goal_map == {i: f"G{i + 1}" for i in range(6)}
+    while not run.done:
+        run.step()
+    assert len(run.agent.grm) == 6  # nothing discovered beyond the six given goals
+    assert {r["motivation"] for r in run.result.epochs} == {"competence"}
+    given = [e for e in run.result.events if e["kind"] == "discovery"]
+    assert [e["detail"] for e in given] == ["given"] * 6 and {e["epoch"] for e in given} == {0}
+    assert max(r["score"] for r in run.result.evaluation) > 0  # it learns something in 30 epochs
+
+
+def test_exact_model_predicts_the_next_perception():
+    run = Run(short())
+    env = run.env.unwrapped
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        actions = rng.uniform(-1, 1, (20, 1))
+        predicted = run.agent.world_model.predict(None, actions)
+        state = env.get_state()
+        obs = env.step(actions[3].astype(np.float32))[0]
+        np.testing.assert_allclose(obs["perception"][:6], predicted[3][:6], atol=1e-12)
+        env.set_state(state)
+        env.step(actions[0].astype(np.float32))
+
+
+def test_checkpoint_round_trip_rebinds_the_exact_model():
+    a, b = Run(short()), Run(short())
+    for _ in range(12):
+        a.step()
+        b.step()
+    b = pickle.loads(pickle.dumps(b))
+    assert b.agent.world_model._predict.__self__ is b.env.unwrapped
+    while not a.done:
+        a.step()
+    while not b.done:
+        b.step()
+    assert a.result.epochs == b.result.epochs and a.result.evaluation == b.result.evaluation
+
+
+def test_exact_model_needs_an_env_that_has_one(capsys):
+    config = apply_overrides(ExperimentConfig(epochs=5, agent=system_config("hgrail")),
+                             {"agent.world_model": "exact"})
+    with pytest.raises(ConfigError, match="no exact forward model"):
+        Run(config)
+    code = main(["run", "--epochs", "5", "--set", "agent.world_model=exact", "--out", "unused-folder"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "agent.world_model=learned" in err
+
+
+def test_reference_csv():
+    ref = load_reference()
+    assert sorted(ref) == [1, 2, 3]
+    assert ref[1][0]["G1"] == 3 and ref[1][0]["G4"] == 0
+    assert max(ref[1]) == 1600 and max(ref[2]) == 1350 and max(ref[3]) == 1100
+    assert all(set(goals) == {f"G{i}" for i in range(1, 7)} for seed in ref.values() for goals in seed.values())
+
+
+def test_comparison_report_renders(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    code = main(["compare-reference", "--out", str(out), "--seeds", "1", "--epochs", "40", "--jobs", "1"])
+    assert code == 0, capsys.readouterr().err
+    text = (out / "comparison" / "icdl2022.md").read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| G")]
+    assert len(rows) == 6 and "authors' code" in text and "hgrail --system icdl2022" in text
+    Image.open(out / "comparison" / "icdl2022.png").verify()
