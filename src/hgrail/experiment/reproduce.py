@@ -176,6 +176,7 @@ class _Display:
     def __init__(self, n_runs: int, n_done: int, _total_epochs: int | None) -> None:
         self.n_runs, self.n_done = n_runs, n_done
         self.running: dict[tuple[str, int], dict[str, Any]] = {}
+        self.ended: set[tuple[str, int]] = set()  # late progress messages of finished runs are ignored
         self.t0, self.last_log = time.monotonic(), 0.0
         self.live = None
         if sys.stderr.isatty():
@@ -189,11 +190,14 @@ class _Display:
                 self.live = None
 
     def update(self, system: str, seed: int, p: dict[str, Any]) -> None:
+        if (system, seed) in self.ended:
+            return
         self.running[(system, seed)] = p
         self._show()
 
     def finished(self, system: str, seed: int) -> None:
         self.running.pop((system, seed), None)
+        self.ended.add((system, seed))
         self.n_done += 1
         self._show(force=True)
 
