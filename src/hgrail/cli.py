@@ -82,6 +82,15 @@ def _build_parser() -> argparse.ArgumentParser:
     show.add_argument("name", help="built-in name or TOML path")
     check = scen.add_parser("check", help="validate a scenario file")
     check.add_argument("file", help="built-in name or TOML path")
+    gen = scen.add_parser("generate", help="write a random valid scenario (SPEC §4.3)")
+    gen.add_argument("--goals", type=int, required=True, help="number of goals N")
+    gen.add_argument("--depth", type=int, required=True, help="length of the longest precondition chain (< N)")
+    gen.add_argument("--changes", type=int, default=1, help="schedule changes K (default 1)")
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--env", default="tabletop", choices=["tabletop", "reach2d"])
+    gen.add_argument("--epochs", type=int, default=None, help="run length (default 500 per phase)")
+    gen.add_argument("--out", type=Path, required=True, help="TOML file to write")
+    gen.add_argument("--overwrite", action="store_true")
     return parser
 
 
@@ -110,12 +119,35 @@ def _scenario(args: argparse.Namespace) -> int:
             scenario = load_scenario(name)
             print(f"{name:<20} env={scenario.env:<9} epochs={scenario.epochs:<5} {scenario.description}")
         return 0
+    if args.action == "generate":
+        return _generate(args)
     if args.action == "check":
         scenario = load_scenario(args.file)
         print(f"{scenario.source}: ok ({len(scenario.objects)} objects, {len(scenario.goals)} goals, "
               f"{len(scenario.phases)} phases)")
         return 0
     print(describe(load_scenario(args.name)))
+    return 0
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from .scenarios.generate import generate_scenario
+    from .scenarios.schema import parse_scenario
+
+    if args.out.exists() and not args.overwrite:
+        raise UsageError(f"{args.out} exists; choose another --out or pass --overwrite")
+    if args.epochs is not None and args.epochs <= args.changes:
+        raise UsageError(f"--epochs must exceed --changes, got {args.epochs}")
+    try:
+        text = generate_scenario(args.goals, args.depth, args.changes, args.seed, args.env, args.epochs)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    scenario = parse_scenario(text, source=str(args.out))  # never write a file that would not load
+    try:
+        args.out.write_text(text)
+    except OSError as err:
+        raise UsageError(f"cannot write {args.out} ({err.strerror}); choose another --out") from None
+    print(f"{args.out}: {len(scenario.goals)} goals, depth {args.depth}, {len(scenario.phases)} phases")
     return 0
 
 

@@ -88,7 +88,8 @@ def discovery_figure(summary: dict) -> Figure:
                 for patch in bp["boxes"]:
                     patch.set(facecolor=_color(system, i), alpha=0.5)
             if missing:
-                ax.scatter([pos] * missing, [never_y] * missing, marker="x", color=_color(system, i))
+                ax.scatter([pos], [never_y], marker="x", color=_color(system, i))
+                ax.text(pos, never_y * 0.985, str(missing), ha="center", va="top", fontsize=7, color=_color(system, i))
         ax.plot([], [], color=_color(system, i), linewidth=6, alpha=0.5, label=system)
     ax.axhline(never_y, color="0.8", linewidth=0.8)
     ax.text(-0.5, never_y, "never ", ha="right", va="center", fontsize=8)

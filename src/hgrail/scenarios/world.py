@@ -108,14 +108,42 @@ class WorldRules:
         return state._replace(held=None, placed=state.placed | {(obj, contact[2])})
 
     def reachable_goals(self, contacts: list[Contact], rules: PhaseRules) -> set[str]:
-        """Goals that hold in some state reachable from :data:`START` (breadth-first search)."""
-        seen, queue, reached = {START}, deque([START]), set()
+        """Goals that hold in some state reachable from :data:`START` (breadth-first search).
+
+        When no formula uses ``not`` and nothing is exclusive, lighting more buttons never blocks a goal,
+        so every state is first closed under the presses it allows: the search then visits a handful of
+        states instead of every subset of buttons (exact, and fast for scenarios with many buttons).
+        """
+        monotone = not rules.exclusive and all("not" not in _ops(f) for f in rules.requires.values())
+        presses = [c for c in contacts if c[0] in ("press", "touch")]
+        close = (lambda st: self._closure(st, presses, rules)) if monotone else (lambda st: st)
+        start = close(START)
+        seen, queue, reached = {start}, deque([start]), set()
         while queue:
             state = queue.popleft()
             reached |= self.holding(state)
             for contact in contacts:
                 nxt = self.apply(state, contact, rules)
-                if nxt is not None and nxt not in seen:
-                    seen.add(nxt)
-                    queue.append(nxt)
+                if nxt is not None:
+                    nxt = close(nxt)
+                    if nxt not in seen:
+                        seen.add(nxt)
+                        queue.append(nxt)
         return reached
+
+    def _closure(self, state: WorldState, presses: list[Contact], rules: PhaseRules) -> WorldState:
+        changed = True
+        while changed:
+            changed = False
+            for contact in presses:
+                nxt = self.apply(state, contact, rules)
+                if nxt is not None:
+                    state, changed = nxt, True
+        return state
+
+
+def _ops(formula: Formula) -> set[str]:
+    """The operators a formula uses."""
+    if not isinstance(formula, tuple):
+        return set()
+    return {formula[0]}.union(*(_ops(part) for part in formula[1:]))
