@@ -26,10 +26,9 @@ def test_always_valid_and_deterministic(n, data, k, seed, env):
     assert text == generate_scenario(n, d, k, seed, env)
     scenario = parse_scenario(text, "generated")
     assert len(scenario.goals) == n and len(scenario.phases) == k + 1 and scenario.env == env
-    first = scenario.phases[0]
     present = [g.name for g in scenario.goals if scenario.goal_present(g, 0)]
     assert max(chain_depth(scenario, 0, g) for g in present) == d
-    assert all(first.start_epoch == 0 for first in scenario.phases[:1])
+    assert scenario.phases[0].start_epoch == 0
 
 
 def test_other_seed_differs():
@@ -48,7 +47,8 @@ def test_cli_generate_then_check(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv", [["--goals", "3", "--depth", "3"], ["--goals", "0", "--depth", "0"],
-                                  ["--goals", "30", "--depth", "2"], ["--goals", "4", "--depth", "1", "--changes", "-1"]])
+                                  ["--goals", "30", "--depth", "2"],
+                                  ["--goals", "4", "--depth", "1", "--changes", "-1"]])
 def test_cli_generate_bad_arguments(tmp_path, capsys, argv):
     code = main(["scenario", "generate", *argv, "--out", str(tmp_path / "x.toml")])
     err = capsys.readouterr().err

@@ -78,15 +78,7 @@ def generate_scenario(goals: int, depth: int, changes: int, seed: int, env: str 
     lines = [f'name = "generated-{env}-n{goals}-d{depth}-k{changes}-s{seed}"',
              f'description = "generated: {goals} goals, depth {depth}, {changes} changes, seed {seed}"',
              f'env = "{env}"', f"epochs = {epochs}", ""]
-    for i, (x, y) in enumerate(_layout(env, n_plain)):
-        lines += ["[[object]]", f'name = "{names[i]}"', f'kind = "{kind}"',
-                  f'color = "{_COLORS[i % len(_COLORS)]}"', f"position = [{x}, {y}]", ""]
-    if has_cylinder:
-        for name, obj_kind in (("holder", "holder"), ("cylinder", "cylinder")):
-            lines += ["[[object]]", f'name = "{name}"', f'kind = "{obj_kind}"', "position = [-0.2, 0.73]", ""]
-        lines += ["[[object]]", 'name = "box"', 'kind = "box"', "position = [0.2, 0.73]", ""]
-    for g, event in enumerate(events):
-        lines += ["[[goal]]", f'name = "G{g + 1}"', f'description = "{event}"', f'event = "{event}"', ""]
+    lines += _objects_and_goals(env, kind, names, events, has_cylinder)
     absent: set[int] = set(late)
     for k in range(changes + 1):
         if k:
@@ -100,6 +92,21 @@ def generate_scenario(goals: int, depth: int, changes: int, seed: int, env: str 
         lines += [f'G{g + 1} = "{r}"' for g, r in requires.items() if r != "true"]
         lines.append("")
     return "\n".join(lines)
+
+
+def _objects_and_goals(env: str, kind: str, names: list[str], events: list[str], has_cylinder: bool) -> list[str]:
+    """The [[object]] and [[goal]] tables."""
+    lines = []
+    for i, (x, y) in enumerate(_layout(env, len(names))):
+        lines += ["[[object]]", f'name = "{names[i]}"', f'kind = "{kind}"',
+                  f'color = "{_COLORS[i % len(_COLORS)]}"', f"position = [{x}, {y}]", ""]
+    if has_cylinder:
+        for name, obj_kind in (("holder", "holder"), ("cylinder", "cylinder")):
+            lines += ["[[object]]", f'name = "{name}"', f'kind = "{obj_kind}"', "position = [-0.2, 0.73]", ""]
+        lines += ["[[object]]", 'name = "box"', 'kind = "box"', "position = [0.2, 0.73]", ""]
+    for g, event in enumerate(events):
+        lines += ["[[goal]]", f'name = "G{g + 1}"', f'description = "{event}"', f'event = "{event}"', ""]
+    return lines
 
 
 def _change(absent: set[int], late: set[int], levels: list[int], n_plain: int, rng: np.random.Generator) -> set[int]:
