@@ -169,9 +169,9 @@ def _claims(systems: dict[str, dict], deep: list[str], never: int) -> list[dict]
         auc_p = _test(h["auc_phase0"], o["auc_phase0"])
         claims.append({
             "claim": 1, "against": other, "text": "reaches high competence sooner",
-            "hgrail": {"first_high_median": float(np.median(high_h)),
+            "hgrail": {"first_high_median": float(np.median(high_h)), "reached": sum(x < never for x in high_h),
                        "auc_phase0_mean": float(np.mean(h["auc_phase0"]))},
-            "baseline": {"first_high_median": float(np.median(high_o)),
+            "baseline": {"first_high_median": float(np.median(high_o)), "reached": sum(x < never for x in high_o),
                          "auc_phase0_mean": float(np.mean(o["auc_phase0"]))},
             "p_first_high": _test(high_h, high_o), "p_auc": auc_p,
             "holds": bool(np.median(high_h) < np.median(high_o) and _test(high_h, high_o) < 0.05),

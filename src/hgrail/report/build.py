@@ -35,7 +35,7 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def _claim_cells(c: dict, fmt, threshold: float) -> list[str]:
     if c["claim"] == 1:
-        h, b = (f"first >= {threshold}: {fmt(c[k]['first_high_median'])}; "
+        h, b = (f"first >= {threshold}: {fmt(c[k]['first_high_median'])} ({c[k]['reached']} reached); "
                 f"phase-0 mean {c[k]['auc_phase0_mean']:.2f}" for k in ("hgrail", "baseline"))
         p = f"{_p(c['p_first_high'])} (mean: {_p(c['p_auc'])})"
     elif c["claim"] == 2:
