@@ -126,6 +126,7 @@ EXPECTED_SWITCHES = {
     "hgrail": (True, True),
     "s-gd": (True, False),
     "rnd-gd": (False, False),
+    "icdl2022": (False, False),  # the authors' ICDL-2022 code had neither
 }
 
 
