@@ -90,3 +90,29 @@ def test_docs_example_is_a_valid_scenario():
     example = re.search(r"```toml\n(.*?)```", text, re.S).group(1)
     scenario = parse_scenario(example, "docs/scenarios.md")
     assert [g.name for g in scenario.goals] == ["G1", "G2", "G3"] and len(scenario.phases) == 2
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--system", "foo"], "unknown system"),
+    (["--set", "agent.bogus=1"], "unknown setting 'bogus'"),
+    (["--set", "agent.max_trial_steps=abc"], "expected a int value"),
+    (["--set", "agent.experts"], "expected KEY=VALUE"),
+    (["--epochs", "0"], "--epochs must be positive"),
+    (["--scenario", "nowhere.toml"], "no such scenario"),
+])
+def test_run_bad_input_is_one_line_exit_2(capsys, tmp_path, argv, needle):
+    out = tmp_path / "run"
+    code, _, err = run(capsys, "run", "--out", str(out), *argv)
+    assert code == 2 and err.count("\n") == 1 and needle in err and not out.exists()
+
+
+def test_run_writes_the_run_folder_and_refuses_to_overwrite(capsys, tmp_path):
+    out = tmp_path / "run"
+    code, text, _ = run(capsys, "run", "--epochs", "10", "--set", "eval_every=5", "--set", "eval_epochs=1",
+                        "--out", str(out))
+    assert code == 0 and "discovered" in text and "mean" in text
+    names = {"config.json", "meta.json", "epochs.parquet", "events.parquet", "evaluation.parquet"}
+    assert names <= {p.name for p in out.iterdir()}
+    before = (out / "epochs.parquet").read_bytes()
+    code, _, err = run(capsys, "run", "--epochs", "5", "--out", str(out))
+    assert code == 2 and "--overwrite" in err and (out / "epochs.parquet").read_bytes() == before

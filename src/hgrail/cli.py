@@ -177,13 +177,18 @@ def experiment_config(args: argparse.Namespace) -> ExperimentConfig:
     load_scenario(args.scenario)  # validate early, with the scenario's own message
     config = ExperimentConfig(scenario=args.scenario, system=args.system, seed=args.seed,
                               epochs=args.epochs or 0, agent=system_config(args.system))
-    overrides = {}
-    for item in args.set:
+    return apply_overrides(config, dict(_overrides(args.set)))
+
+
+def _overrides(items: list[str]) -> tuple[tuple[str, str], ...]:
+    """``--set KEY=VALUE`` arguments as (key, value) pairs."""
+    pairs = []
+    for item in items:
         key, sep, value = item.partition("=")
-        if not sep or not key:
+        if not sep or not key.strip():
             raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. --set agent.max_trial_steps=50")
-        overrides[key.strip()] = value.strip()
-    return apply_overrides(config, overrides)
+        pairs.append((key.strip(), value.strip()))
+    return tuple(pairs)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -267,13 +272,7 @@ def _plan(args: argparse.Namespace):
         raise UsageError(f"--epochs must be positive, got {epochs}")
     scenario = load_scenario(args.scenario)
     systems = tuple(s.strip() for s in args.systems.split(",") if s.strip())
-    overrides = []
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise UsageError(f"--set {item!r}: expected KEY=VALUE")
-        overrides.append((key.strip(), value.strip()))
-    plan = Plan(args.scenario, systems, seeds, epochs or 0, tuple(overrides))
+    plan = Plan(args.scenario, systems, seeds, epochs or 0, _overrides(args.set))
     plan.configs()  # validates systems and overrides before anything is written
     if epochs and epochs != scenario.epochs:
         starts = [round(p.start_epoch * epochs / scenario.epochs) for p in scenario.phases]

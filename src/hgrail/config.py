@@ -122,7 +122,7 @@ def _convert(value: Any, kind: Any, key: str) -> Any:
         if kind in (int, float, str):
             return kind(value)
     except ValueError:
-        raise ConfigError(f"--set {key}={value}: expected a {kind.__name__}") from None
+        raise ConfigError(f"--set {key}={value}: expected a {kind.__name__} value") from None
     raise ConfigError(f"--set {key}: is a group of settings, not a value; set one of its fields")
 
 
