@@ -212,7 +212,7 @@ def _run(args: argparse.Namespace) -> int:
     result = run_experiment(config, progress)
     if live and not args.quiet:
         print(file=sys.stderr)
-    write_run(out, config, result)
+    write_run(out, config, result, load_scenario(config.scenario).text)
     print(summary(config, result))
     print(f"run folder: {out}/")
     return 0

@@ -127,7 +127,7 @@ def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progr
             save_checkpoint(checkpoint, run)
         if progress is not None:
             progress.put((config.system, config.seed, run.progress()))
-    write_run(folder, config, run.result)
+    write_run(folder, config, run.result, run.scenario.text)
     checkpoint.unlink(missing_ok=True)
     return "resumed" if resumed else "ran"
 

@@ -41,12 +41,14 @@ def write_table(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> N
     _atomic_write(path, lambda p: pq.write_table(table, p, compression="zstd"))
 
 
-def write_run(out: Path, config: ExperimentConfig, result: RunResult) -> None:
-    """Write the run folder ``out`` (created if needed)."""
+def write_run(out: Path, config: ExperimentConfig, result: RunResult, scenario_text: str = "") -> None:
+    """Write the run folder ``out`` (created if needed); ``meta.json`` last, as the mark of a finished run."""
     from .. import __version__
 
     out.mkdir(parents=True, exist_ok=True)
     _atomic_write(out / "config.json", lambda p: p.write_text(config.to_json() + "\n"))
+    if scenario_text:  # the report then needs nothing outside the run folder
+        _atomic_write(out / "scenario.toml", lambda p: p.write_text(scenario_text))
     for name, columns in TABLES.items():
         write_table(out / f"{name}.parquet", getattr(result, name), columns)
     meta = {

@@ -10,6 +10,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from ..scenarios import Scenario, load_scenario
+from ..scenarios.schema import parse_scenario
 
 __all__ = ["RunData", "Experiment", "load_experiment"]
 
@@ -58,8 +59,11 @@ def load_experiment(folder: Path) -> Experiment:
                     experiment.unfinished.append(f"{system_dir.name}/{run_dir.name}")
                 continue
             config = json.loads((run_dir / "config.json").read_text())
-            if experiment is None:
-                experiment = Experiment(folder, load_scenario(config["scenario"]))
+            if experiment is None:  # the run folder's own copy of the scenario, when it has one
+                copy = run_dir / "scenario.toml"
+                scenario = (parse_scenario(copy.read_text(), str(copy)) if copy.exists()
+                            else load_scenario(config["scenario"]))
+                experiment = Experiment(folder, scenario)
             data = RunData(system_dir.name, config["seed"], config, json.loads((run_dir / "meta.json").read_text()),
                            _read(run_dir / "epochs.parquet"), _read(run_dir / "events.parquet"),
                            _read(run_dir / "evaluation.parquet"))

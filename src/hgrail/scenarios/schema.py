@@ -92,6 +92,7 @@ class Scenario:
     workspace: dict[str, tuple[float, float]]
     description: str = ""
     source: str = "<string>"
+    text: str = field(default="", repr=False)  #: the TOML it was parsed from (kept in run folders)
 
     def phase_index(self, epoch: int) -> int:
         """Index of the phase that holds at ``epoch``."""
@@ -173,7 +174,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     goals = _parse_goals(check, raw.get("goal", []), objects)
     phases = _parse_phases(check, raw.get("phase", []), epochs, objects, goals)
     scenario = Scenario(name, env, epochs, objects, goals, phases, workspace,
-                        str(raw.get("description", "")), source)
+                        str(raw.get("description", "")), source, text)
     _check_reachable(check, scenario)
     return scenario
 
