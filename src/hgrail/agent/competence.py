@@ -64,10 +64,10 @@ class Competence:
 
     def update(self, goal: int, start: int, outcome: float) -> bool:
         """Record an attempt outcome of ``goal`` from flag state ``start``; return whether it counted."""
+        if not self.counts(goal, start, outcome):
+            return False
         if outcome > 0:
             self.reached_from[goal].add(start)
-        elif start not in self.reached_from[goal]:
-            return False
         buffer = self.buffers[goal]
         buffer.append(outcome)
         del buffer[: max(0, len(buffer) - self.config.window)]

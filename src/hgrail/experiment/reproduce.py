@@ -137,7 +137,7 @@ def run_plan(out: Path, plan: Plan, jobs: int, checkpoint_every: int = 50) -> di
     configs = plan.configs()
     todo = [c for c in configs if not is_finished(run_folder(out, c), c)]
     status = {f"{c.system}/seed_{c.seed}": "skipped" for c in configs if c not in todo}
-    display = _Display(len(configs), len(status), sum((c.epochs or 0) for c in todo) or None)
+    display = _Display(len(configs), len(status))
     ctx = mp.get_context("spawn")  # never fork: a GL context or threads in the parent would be copied
     with ctx.Manager() as manager:
         progress = manager.Queue()
@@ -173,7 +173,7 @@ def _drain(progress: Any, display: _Display) -> None:
 class _Display:
     """One line per running run and the overall progress: live on a terminal, a plain log otherwise."""
 
-    def __init__(self, n_runs: int, n_done: int, _total_epochs: int | None) -> None:
+    def __init__(self, n_runs: int, n_done: int) -> None:
         self.n_runs, self.n_done = n_runs, n_done
         self.running: dict[tuple[str, int], dict[str, Any]] = {}
         self.ended: set[tuple[str, int]] = set()  # late progress messages of finished runs are ignored

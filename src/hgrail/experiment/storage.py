@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 from ..config import ExperimentConfig
 from .driver import RunResult
 
-__all__ = ["write_run", "TABLES"]
+__all__ = ["write_run", "atomic_write", "TABLES"]
 
 TABLES = {
     "epochs": ["epoch", "phase", "motivation", "goal", "start_state", "trials", "success", "steps", "discovered",
@@ -29,7 +29,8 @@ TABLES = {
 }
 
 
-def _atomic_write(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
+    """Write through ``write(tmp_path)``, then rename: readers never see a half-written file."""
     tmp = path.with_name(path.name + ".tmp")
     write(tmp)
     os.replace(tmp, path)
@@ -38,7 +39,7 @@ def _atomic_write(path: Path, write) -> None:
 def write_table(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
     """One Parquet table; columns in a fixed order, so equal rows give equal bytes."""
     table = pa.table({c: [r[c] for r in rows] for c in columns}) if rows else pa.table({c: [] for c in columns})
-    _atomic_write(path, lambda p: pq.write_table(table, p, compression="zstd"))
+    atomic_write(path, lambda p: pq.write_table(table, p, compression="zstd"))
 
 
 def write_run(out: Path, config: ExperimentConfig, result: RunResult, scenario_text: str = "") -> None:
@@ -46,9 +47,9 @@ def write_run(out: Path, config: ExperimentConfig, result: RunResult, scenario_t
     from .. import __version__
 
     out.mkdir(parents=True, exist_ok=True)
-    _atomic_write(out / "config.json", lambda p: p.write_text(config.to_json() + "\n"))
+    atomic_write(out / "config.json", lambda p: p.write_text(config.to_json() + "\n"))
     if scenario_text:  # the report then needs nothing outside the run folder
-        _atomic_write(out / "scenario.toml", lambda p: p.write_text(scenario_text))
+        atomic_write(out / "scenario.toml", lambda p: p.write_text(scenario_text))
     for name, columns in TABLES.items():
         write_table(out / f"{name}.parquet", getattr(result, name), columns)
     meta = {
@@ -58,4 +59,4 @@ def write_run(out: Path, config: ExperimentConfig, result: RunResult, scenario_t
         "eval_steps": result.eval_steps,
         "goal_map": {str(k): v for k, v in sorted(result.goal_map.items())},
     }
-    _atomic_write(out / "meta.json", lambda p: p.write_text(json.dumps(meta, indent=2) + "\n"))
+    atomic_write(out / "meta.json", lambda p: p.write_text(json.dumps(meta, indent=2) + "\n"))

@@ -7,11 +7,11 @@ import base64
 import html
 import json
 import math
-import os
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 
+from ..experiment.storage import atomic_write
 from .analysis import analyse, curves
 from .figures import competence_figure, curricula_figure, discovery_figure, motivation_figure, per_goal_figure
 from .load import load_experiment
@@ -125,14 +125,14 @@ def build_report(folder: Path) -> Path:
     images = {}
     for name, fig in figures.items():
         for ext in ("png", "svg"):
-            _atomic(out / f"{name}.{ext}", lambda p, fig=fig, ext=ext: fig.savefig(p, dpi=110, format=ext))
+            atomic_write(out / f"{name}.{ext}", lambda p, fig=fig, ext=ext: fig.savefig(p, dpi=110, format=ext))
         plt.close(fig)
         images[name] = base64.b64encode((out / f"{name}.png").read_bytes()).decode()
     markdown = summary_markdown(summary)
-    _atomic(out / "summary.json",
+    atomic_write(out / "summary.json",
             lambda p: p.write_text(json.dumps(_strict(summary), indent=1, allow_nan=False) + "\n"))
-    _atomic(out / "summary.md", lambda p: p.write_text(markdown))
-    _atomic(out / "report.html", lambda p: p.write_text(_html(summary, markdown, images)))
+    atomic_write(out / "summary.md", lambda p: p.write_text(markdown))
+    atomic_write(out / "report.html", lambda p: p.write_text(_html(summary, markdown, images)))
     return out
 
 
@@ -143,12 +143,6 @@ def _strict(v):
     if isinstance(v, (list, tuple)):
         return [_strict(x) for x in v]
     return None if isinstance(v, float) and math.isnan(v) else v
-
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
 
 
 def _markdown_to_html(markdown: str) -> str:
