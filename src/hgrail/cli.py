@@ -60,10 +60,19 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (repeatable)")
     rep.add_argument("--checkpoint-every", type=int, default=50, help="epochs between checkpoints (default 50)")
     rep.add_argument("--no-report", action="store_true", help="only run; `hgrail report DIR` later")
-    res = sub.add_parser("resume", help="continue an interrupted `hgrail reproduce`")
-    res.add_argument("out", type=Path, help="the experiment folder")
+    _backend_options(rep)
+    res = sub.add_parser("resume", help="continue an interrupted `hgrail reproduce` or `hgrail sweep`")
+    res.add_argument("out", type=Path, help="the experiment or sweep folder")
     res.add_argument("--jobs", type=int, default=None)
     res.add_argument("--checkpoint-every", type=int, default=50)
+    _backend_options(res)
+    swp = sub.add_parser("sweep", help="scenarios x parameter grid x systems x seeds from a TOML file (docs/sweeps.md)")
+    swp.add_argument("file", type=Path, help="the sweep file")
+    swp.add_argument("--out", type=Path, required=True, help="sweep folder (re-run the command to resume)")
+    swp.add_argument("--jobs", type=int, default=None, help="workers (default: the number of cores)")
+    swp.add_argument("--checkpoint-every", type=int, default=50, help="epochs between checkpoints (default 50)")
+    swp.add_argument("--no-report", action="store_true", help="only run; `hgrail report DIR` later")
+    _backend_options(swp)
     ref = sub.add_parser("compare-reference",
                          help="the icdl2022 preset (and full H-GRAIL) vs the authors' own code on icdl2022-reach")
     ref.add_argument("--out", type=Path, required=True, help="experiment folder (re-run to resume)")
@@ -94,20 +103,27 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _backend_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--backend", default="local", choices=["local", "ray"],
+                        help="local: worker processes here (default); ray: tasks on a Ray cluster")
+    parser.add_argument("--address", default=None,
+                        help="Ray cluster address (e.g. ray://head:10001 or auto); default: start a local one")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hgrail`` program; returns the exit code."""
     args = argparse.Namespace(command="")
     try:
         args = _build_parser().parse_args(argv)
         handler = {"demo": _demo, "run": _run, "reproduce": _reproduce, "resume": _resume, "report": _report,
-                   "compare-reference": _compare_reference, "scenario": _scenario}[args.command]
+                   "compare-reference": _compare_reference, "scenario": _scenario, "sweep": _sweep}[args.command]
         return handler(args)
     except (UsageError, ScenarioError, ConfigError, RuntimeError) as err:
         # RuntimeError covers ExperimentError and CheckpointError: problems of the folder, not bugs
         print(f"hgrail: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        hint = f"; resume with: hgrail resume {args.out}" if args.command in ("reproduce", "resume") else ""
+        hint = f"; resume with: hgrail resume {args.out}" if args.command in ("reproduce", "resume", "sweep") else ""
         print(f"hgrail: interrupted{hint}", file=sys.stderr)
         return 130
 
@@ -281,33 +297,75 @@ def _plan(args: argparse.Namespace):
     return plan
 
 
-def _execute(out: Path, plan, jobs: int | None, checkpoint_every: int, report: bool) -> int:
-    from .experiment.reproduce import default_jobs, prepare_folder, run_plan
+def _backend(args: argparse.Namespace):
+    from .experiment.backends import make_backend
+    from .experiment.reproduce import default_jobs
 
-    if checkpoint_every <= 0 or (jobs is not None and jobs <= 0):
+    if args.checkpoint_every <= 0 or (args.jobs is not None and args.jobs <= 0):
         raise UsageError("--checkpoint-every and --jobs must be positive")
-    prepare_folder(out, plan)
+    return make_backend(getattr(args, "backend", "local"), args.jobs or default_jobs(),
+                        getattr(args, "address", None))
+
+
+def _where(args: argparse.Namespace, backend) -> str:
+    if getattr(args, "backend", "local") == "ray":
+        return f"on Ray ({args.address or 'a local cluster'})"
+    return f"{backend.jobs} workers"
+
+
+def _execute(args: argparse.Namespace, plan, report: bool) -> int:
+    from .experiment.reproduce import prepare_folder, run_plan
+
+    backend = _backend(args)
+    prepare_folder(args.out, plan)
     n = len(plan.systems) * len(plan.seeds)
-    jobs = jobs or default_jobs()
-    print(f"{n} runs ({', '.join(plan.systems)} x {len(plan.seeds)} seeds) on {plan.scenario}, {jobs} workers; "
-          f"interrupt with Ctrl-C and resume with: hgrail resume {out}", file=sys.stderr)
-    status = run_plan(out, plan, jobs, checkpoint_every)
-    counts = {k: list(status.values()).count(k) for k in ("ran", "resumed", "skipped")}
-    print(f"runs: {counts['ran']} ran, {counts['resumed']} resumed, {counts['skipped']} already finished",
-          file=sys.stderr)
+    print(f"{n} runs ({', '.join(plan.systems)} x {len(plan.seeds)} seeds) on {plan.scenario}, "
+          f"{_where(args, backend)}; interrupt with Ctrl-C and resume with: hgrail resume {args.out}", file=sys.stderr)
+    _counts(run_plan(args.out, plan, backend, args.checkpoint_every).values())
     if report:
-        return _report(argparse.Namespace(out=out))
+        return _report(argparse.Namespace(out=args.out))
     return 0
 
 
+def _counts(status) -> None:
+    status = list(status)
+    counts = {k: status.count(k) for k in ("ran", "resumed", "skipped")}
+    print(f"runs: {counts['ran']} ran, {counts['resumed']} resumed, {counts['skipped']} already finished",
+          file=sys.stderr)
+
+
 def _reproduce(args: argparse.Namespace) -> int:
-    return _execute(args.out, _plan(args), args.jobs, args.checkpoint_every, not args.no_report)
+    return _execute(args, _plan(args), not args.no_report)
 
 
 def _resume(args: argparse.Namespace) -> int:
     from .experiment.reproduce import load_plan
+    from .experiment.sweep import SWEEP_FILE, load_cells
 
-    return _execute(args.out, load_plan(args.out), args.jobs, args.checkpoint_every, True)
+    if (args.out / SWEEP_FILE).exists():
+        return _run_cells(args, _backend(args), load_cells(args.out), report=True)
+    return _execute(args, load_plan(args.out), True)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .experiment.sweep import load_sweep, prepare_sweep
+
+    sweep = load_sweep(args.file)
+    backend = _backend(args)  # bad options fail before any folder is written
+    return _run_cells(args, backend, prepare_sweep(args.out, sweep), report=not args.no_report)
+
+
+def _run_cells(args: argparse.Namespace, backend, cells, report: bool) -> int:
+    from .experiment.reproduce import run_tasks
+    from .experiment.sweep import sweep_tasks
+
+    tasks, labels = sweep_tasks(args.out, cells)
+    print(f"{len(tasks)} runs in {len(cells)} cells, {_where(args, backend)}; interrupt with Ctrl-C and resume "
+          f"with: hgrail resume {args.out}", file=sys.stderr)
+    _counts(run_tasks(tasks, backend, args.checkpoint_every, labels))
+    if report:
+        return _report(argparse.Namespace(out=args.out))
+    return 0
 
 
 def _compare_reference(args: argparse.Namespace) -> int:
@@ -319,7 +377,7 @@ def _compare_reference(args: argparse.Namespace) -> int:
     systems = tuple(s.strip() for s in args.systems.split(",") if s.strip())
     plan = Plan("icdl2022-reach", systems, seeds, args.epochs or 0, ())
     plan.configs()
-    _execute(args.out, plan, args.jobs, args.checkpoint_every, report=False)
+    _execute(args, plan, report=False)
     try:
         from .report.compare import compare
     except ImportError as err:
@@ -335,8 +393,11 @@ def _report(args: argparse.Namespace) -> int:
     except ImportError as err:
         raise UsageError(f"the report needs matplotlib ({err.name} missing); "
                          "install the extra: pip install 'hgrail[report]'") from None
+    from .experiment.sweep import SWEEP_FILE
+    from .report.sweep import build_sweep_report
+
     try:
-        folder = build_report(args.out)
+        folder = (build_sweep_report if (args.out / SWEEP_FILE).exists() else build_report)(args.out)
     except FileNotFoundError as err:
         raise UsageError(str(err)) from None
     print(f"report: {folder}/report.html ({folder}/summary.md)")

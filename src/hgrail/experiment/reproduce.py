@@ -8,21 +8,19 @@ Layout of an experiment folder::
     DIR/runs/<system>/seed_<k>/checkpoint.pkl   while the run is unfinished
     DIR/report/                          written by ``hgrail report``
 
-The backend only schedules runs: what a run computes does not depend on ``jobs``.
+The backend (:mod:`~hgrail.experiment.backends`) only schedules runs: what a run computes depends neither on
+it nor on the number of workers.
 """
 
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
-import queue as queue_mod
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .. import __version__
 from ..config import ExperimentConfig, apply_overrides, system_config
@@ -30,7 +28,10 @@ from .checkpoint import load_checkpoint, save_checkpoint
 from .driver import Run
 from .storage import write_run
 
-__all__ = ["Plan", "ExperimentError", "prepare_folder", "run_plan", "run_folder"]
+if TYPE_CHECKING:  # backends imports this module
+    from .backends import Backend, Task
+
+__all__ = ["Plan", "ExperimentError", "prepare_folder", "run_plan", "run_tasks", "run_folder", "execute"]
 
 PLAN_FILE = "experiment.json"
 
@@ -113,61 +114,53 @@ def is_finished(folder: Path, config: ExperimentConfig) -> bool:
         return False
 
 
-def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progress: Any = None) -> str:
-    """Run (or resume) one run to its end; the body of a worker process."""
+def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progress: Any = None,
+            key: Any = None) -> str:
+    """Run (or resume) one run to its end; the body of a worker process.
+
+    ``progress`` (a queue) receives ``(key, Run.progress())`` at most twice a second.
+    """
     if is_finished(folder, config):
         return "skipped"
     folder.mkdir(parents=True, exist_ok=True)
     checkpoint = folder / "checkpoint.pkl"
     run = load_checkpoint(checkpoint, config) if checkpoint.exists() else Run(config)
-    resumed = run.epoch > 0
+    resumed, last_sent = run.epoch > 0, 0.0
     while not run.done:
         run.step()
         if run.epoch % checkpoint_every == 0 and not run.done:
             save_checkpoint(checkpoint, run)
-        if progress is not None:
-            progress.put((config.system, config.seed, run.progress()))
+        if progress is not None and time.monotonic() - last_sent > 0.5:
+            last_sent = time.monotonic()
+            progress.put((key, run.progress()))
     write_run(folder, config, run.result, run.scenario.text)
     checkpoint.unlink(missing_ok=True)
     return "resumed" if resumed else "ran"
 
 
-def run_plan(out: Path, plan: Plan, jobs: int, checkpoint_every: int = 50) -> dict[str, str]:
-    """Run every unfinished run of ``plan`` in ``jobs`` worker processes (spawn); return each run's status."""
-    configs = plan.configs()
-    todo = [c for c in configs if not is_finished(run_folder(out, c), c)]
-    status = {f"{c.system}/seed_{c.seed}": "skipped" for c in configs if c not in todo}
-    display = _Display(len(configs), len(status))
-    ctx = mp.get_context("spawn")  # never fork: a GL context or threads in the parent would be copied
-    with ctx.Manager() as manager:
-        progress = manager.Queue()
-        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
-            futures: dict[Future, ExperimentConfig] = {
-                pool.submit(execute, c, run_folder(out, c), checkpoint_every, progress): c for c in todo}
-            pending = set(futures)
-            try:
-                while pending:
-                    done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                    _drain(progress, display)
-                    for f in done:
-                        c = futures[f]
-                        status[f"{c.system}/seed_{c.seed}"] = f.result()
-                        display.finished(c.system, c.seed)
-            except BaseException:
-                for f in pending:
-                    f.cancel()
-                raise
+def run_tasks(tasks: list[Task], backend: Backend, checkpoint_every: int = 50,
+              labels: list[str] | None = None) -> list[str]:
+    """Run every unfinished task on ``backend`` with a live display; return each task's status."""
+    labels = labels or [f"{c.system} seed {c.seed}" for c, _ in tasks]
+    status = ["skipped" if is_finished(folder, c) else "" for c, folder in tasks]
+    todo = [k for k, s in enumerate(status) if not s]
+    display = _Display(len(tasks), len(tasks) - len(todo))
+
+    def done(k: int, s: str) -> None:
+        status[todo[k]] = s
+        display.finished(todo[k])
+
+    backend.run([tasks[k] for k in todo], checkpoint_every,
+                lambda k, p: display.update(todo[k], labels[todo[k]], p), done)
     display.close()
     return status
 
 
-def _drain(progress: Any, display: _Display) -> None:
-    while True:
-        try:
-            system, seed, p = progress.get_nowait()
-        except queue_mod.Empty:
-            return
-        display.update(system, seed, p)
+def run_plan(out: Path, plan: Plan, backend: Backend, checkpoint_every: int = 50) -> dict[str, str]:
+    """Run every unfinished run of ``plan``; return each run's status by ``system/seed_k``."""
+    configs = plan.configs()
+    status = run_tasks([(c, run_folder(out, c)) for c in configs], backend, checkpoint_every)
+    return {f"{c.system}/seed_{c.seed}": s for c, s in zip(configs, status)}
 
 
 class _Display:
@@ -175,8 +168,8 @@ class _Display:
 
     def __init__(self, n_runs: int, n_done: int) -> None:
         self.n_runs, self.n_done = n_runs, n_done
-        self.running: dict[tuple[str, int], dict[str, Any]] = {}
-        self.ended: set[tuple[str, int]] = set()  # late progress messages of finished runs are ignored
+        self.running: dict[int, tuple[str, dict[str, Any]]] = {}
+        self.ended: set[int] = set()  # late progress messages of finished runs are ignored
         self.t0, self.last_log = time.monotonic(), 0.0
         self.live = None
         if sys.stderr.isatty():
@@ -189,20 +182,20 @@ class _Display:
             except ImportError:
                 self.live = None
 
-    def update(self, system: str, seed: int, p: dict[str, Any]) -> None:
-        if (system, seed) in self.ended:
+    def update(self, key: int, label: str, p: dict[str, Any]) -> None:
+        if key in self.ended:
             return
-        self.running[(system, seed)] = p
+        self.running[key] = (label, p)
         self._show()
 
-    def finished(self, system: str, seed: int) -> None:
-        self.running.pop((system, seed), None)
-        self.ended.add((system, seed))
+    def finished(self, key: int) -> None:
+        self.running.pop(key, None)
+        self.ended.add(key)
         self.n_done += 1
         self._show(force=True)
 
     def _fraction(self) -> float:
-        partial = sum(p["epoch"] / max(p["epochs"], 1) for p in self.running.values())
+        partial = sum(p["epoch"] / max(p["epochs"], 1) for _, p in self.running.values())
         return (self.n_done + partial) / max(self.n_runs, 1)
 
     def _eta(self) -> str:
@@ -213,8 +206,8 @@ class _Display:
         return f"{int(left // 60)}m{int(left % 60):02d}s"
 
     def _lines(self) -> list[str]:
-        lines = [f"{s:<8} seed {k:<3} epoch {p['epoch']:5d}/{p['epochs']:<5} goals {p['goals']:2d}  "
-                 f"competence {p['competence']:.2f}" for (s, k), p in sorted(self.running.items())]
+        lines = [f"{label:<16} epoch {p['epoch']:5d}/{p['epochs']:<5} goals {p['goals']:2d}  "
+                 f"competence {p['competence']:.2f}" for _, (label, p) in sorted(self.running.items())]
         lines.append(f"runs finished {self.n_done}/{self.n_runs}  overall {100 * self._fraction():5.1f}%  "
                      f"time left ~{self._eta()}")
         return lines

@@ -16,7 +16,7 @@ from .analysis import analyse, curves
 from .figures import competence_figure, curricula_figure, discovery_figure, motivation_figure, per_goal_figure
 from .load import load_experiment
 
-__all__ = ["build_report", "summary_markdown"]
+__all__ = ["build_report", "summary_markdown", "write_report"]
 
 
 def _fmt_number(v: float | None, digits: int = 0) -> str:
@@ -122,18 +122,23 @@ def build_report(folder: Path) -> Path:
         "curricula": curricula_figure(summary, experiment.scenario),
         "motivation": motivation_figure(summary),
     }
+    write_report(out, f"H-GRAIL report: {summary['scenario']}", summary, summary_markdown(summary),
+                 figures, FIGURES)
+    return out
+
+
+def write_report(out: Path, title: str, summary: dict, markdown: str, figures: dict, captions: dict[str, str]) -> None:
+    """Each figure as PNG and SVG, summary.json (strict), summary.md and a self-contained report.html."""
     images = {}
     for name, fig in figures.items():
         for ext in ("png", "svg"):
             atomic_write(out / f"{name}.{ext}", lambda p, fig=fig, ext=ext: fig.savefig(p, dpi=110, format=ext))
         plt.close(fig)
         images[name] = base64.b64encode((out / f"{name}.png").read_bytes()).decode()
-    markdown = summary_markdown(summary)
     atomic_write(out / "summary.json",
-            lambda p: p.write_text(json.dumps(_strict(summary), indent=1, allow_nan=False) + "\n"))
+                 lambda p: p.write_text(json.dumps(_strict(summary), indent=1, allow_nan=False) + "\n"))
     atomic_write(out / "summary.md", lambda p: p.write_text(markdown))
-    atomic_write(out / "report.html", lambda p: p.write_text(_html(summary, markdown, images)))
-    return out
+    atomic_write(out / "report.html", lambda p: p.write_text(_html(title, markdown, images, captions)))
 
 
 def _strict(v):
@@ -168,13 +173,13 @@ def _markdown_to_html(markdown: str) -> str:
     return "".join(parts)
 
 
-def _html(summary: dict, markdown: str, images: dict[str, str]) -> str:
+def _html(title: str, markdown: str, images: dict[str, str], captions: dict[str, str]) -> str:
     """A single file that opens offline: figures embedded as base64, tables rendered from the Markdown."""
     figs = "".join(f"<figure><img alt='{html.escape(t)}' src='data:image/png;base64,{images[n]}'>"
-                   f"<figcaption>{html.escape(t)}</figcaption></figure>" for n, t in FIGURES.items())
+                   f"<figcaption>{html.escape(t)}</figcaption></figure>" for n, t in captions.items())
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
              "table{border-collapse:collapse;margin:1em 0}td{border:1px solid #ccc;padding:3px 8px;font-size:13px}"
              "tr:first-child td{font-weight:bold;background:#f3f3f3}img{max-width:100%}figcaption{color:#555}")
-    return (f"<!doctype html><html><head><meta charset='utf-8'><title>H-GRAIL report: "
-            f"{html.escape(summary['scenario'])}</title><style>{style}</style></head><body>"
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+            f"<style>{style}</style></head><body>"
             + _markdown_to_html(markdown) + figs + "</body></html>\n")

@@ -1,0 +1,178 @@
+"""Where runs execute: worker processes on this machine (``local``) or a Ray cluster (``ray``).
+
+A backend only schedules. Every task is :func:`~hgrail.experiment.reproduce.execute`, which starts a run
+or continues it from its checkpoint, so a run's files depend neither on the backend nor on the number of
+workers, nor on whether a lost worker was retried: a retried run simply resumes from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import queue as queue_mod
+from collections import Counter
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any, Protocol
+
+from ..config import ExperimentConfig
+from .reproduce import ExperimentError, execute
+
+__all__ = ["Task", "Backend", "LocalBackend", "RayBackend", "make_backend", "BACKENDS"]
+
+Task = tuple[ExperimentConfig, Path]  #: a run's config and its folder
+OnProgress = Callable[[int, dict[str, Any]], None]  #: (task index, Run.progress())
+OnDone = Callable[[int, str], None]  #: (task index, "ran" | "resumed" | "skipped")
+
+
+class Backend(Protocol):
+    """Runs every task to its end, reporting progress and completions by task index."""
+
+    def run(self, tasks: list[Task], checkpoint_every: int, on_progress: OnProgress, on_done: OnDone) -> None: ...
+
+
+def _drain(progress: Any, on_progress: OnProgress) -> None:
+    while True:
+        try:
+            key, p = progress.get_nowait()
+        except queue_mod.Empty:  # ray.util.queue.Empty is a subclass
+            return
+        on_progress(key, p)
+
+
+def _lost(label: str, retries: int) -> ExperimentError:
+    return ExperimentError(f"run {label} lost its worker {retries + 1} times (out of memory or killed?); "
+                           "its checkpoint is kept: run the same command again to resume it")
+
+
+class LocalBackend:
+    """A ``spawn`` process pool on this machine, one run per process.
+
+    Never fork: a GL context or threads in the parent would be copied into the workers. When a worker
+    dies (SIGKILL, out of memory) the pool breaks; the runs it held are resubmitted, each at most
+    ``retries`` times, and continue from their checkpoints.
+    """
+
+    def __init__(self, jobs: int, retries: int = 2) -> None:
+        self.jobs, self.retries = max(1, jobs), retries
+
+    def run(self, tasks: list[Task], checkpoint_every: int, on_progress: OnProgress, on_done: OnDone) -> None:
+        ctx = mp.get_context("spawn")
+        todo, attempts = dict(enumerate(tasks)), Counter[int]()
+        with ctx.Manager() as manager:
+            progress = manager.Queue()
+            while todo:
+                with ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx) as pool:
+                    futures: dict[Future, int] = {
+                        pool.submit(execute, c, folder, checkpoint_every, progress, key): key
+                        for key, (c, folder) in todo.items()}
+                    self._collect(futures, todo, attempts, progress, on_progress, on_done)
+
+    def _collect(self, futures: dict[Future, int], todo: dict[int, Task], attempts: Counter[int], progress: Any,
+                 on_progress: OnProgress, on_done: OnDone) -> None:
+        pending = set(futures)
+        try:
+            while pending:
+                done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                _drain(progress, on_progress)
+                for f in done:
+                    key = futures[f]
+                    try:
+                        status = f.result()
+                    except BrokenProcessPool:  # the task stays in ``todo`` for the next pool
+                        attempts[key] += 1
+                        if attempts[key] > self.retries:
+                            raise _lost(str(todo[key][1]), self.retries) from None
+                        continue
+                    del todo[key]
+                    on_done(key, status)
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
+
+
+class RayBackend:
+    """Ray tasks, one run per task (1 CPU each), on the cluster at ``address`` or a local one.
+
+    Ray retries a task whose worker process died (``max_retries``); the retried task resumes from the
+    run's checkpoint. Every node must have hgrail installed, and share the output folder (a network
+    file system on a real cluster).
+    """
+
+    def __init__(self, jobs: int, address: str | None = None, retries: int = 2) -> None:
+        self.jobs, self.address, self.retries = max(1, jobs), address, retries
+
+    def run(self, tasks: list[Task], checkpoint_every: int, on_progress: OnProgress, on_done: OnDone) -> None:
+        ray = import_ray()
+        started = self._init(ray)
+        try:
+            self._run(ray, tasks, checkpoint_every, on_progress, on_done)
+        finally:
+            if started:
+                ray.shutdown()
+
+    def _init(self, ray: Any) -> bool:
+        if ray.is_initialized():
+            return False
+        if self.address:
+            ray.init(address=self.address, log_to_driver=False)
+        else:
+            os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a private local cluster needs no token
+            ray.init(num_cpus=self.jobs, include_dashboard=False, log_to_driver=False)
+        return True
+
+    def _run(self, ray: Any, tasks: list[Task], checkpoint_every: int, on_progress: OnProgress,
+             on_done: OnDone) -> None:
+        from ray.util.queue import Queue
+
+        progress = Queue(actor_options={"num_cpus": 0})
+        remote = ray.remote(num_cpus=1, max_retries=self.retries, retry_exceptions=False)(execute)
+        # The task name becomes the worker's process title (``ray::hgrail-...``): visible in ps/top.
+        refs = {remote.options(name=f"hgrail-{c.system}-seed{c.seed}").remote(c, folder, checkpoint_every,
+                                                                            progress, key): key
+                for key, (c, folder) in enumerate(tasks)}
+        try:
+            while refs:
+                done, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
+                _drain(progress, on_progress)
+                for ref in done:
+                    key = refs.pop(ref)
+                    on_done(key, self._result(ray, ref, tasks[key]))
+        except BaseException:
+            for ref in refs:
+                ray.cancel(ref, force=True)
+            raise
+
+    def _result(self, ray: Any, ref: Any, task: Task) -> str:
+        try:
+            return ray.get(ref)
+        except ray.exceptions.RayTaskError as err:  # the run's own error (a bad checkpoint, say): unwrap it
+            raise err.cause from None
+        except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError):
+            raise _lost(str(task[1]), self.retries) from None
+
+
+def import_ray() -> Any:
+    """Ray, or a one-line error naming the extra to install."""
+    try:
+        import ray
+    except ImportError:
+        raise ExperimentError("--backend ray needs Ray: pip install 'hgrail[ray]'") from None
+    return ray
+
+
+BACKENDS = ("local", "ray")
+
+
+def make_backend(name: str, jobs: int, address: str | None = None) -> Backend:
+    """The backend called ``name``; ``address`` only applies to Ray."""
+    if name == "local":
+        if address:
+            raise ExperimentError("--address needs --backend ray")
+        return LocalBackend(jobs)
+    if name == "ray":
+        return RayBackend(jobs, address)
+    raise ExperimentError(f"unknown backend {name!r}; use one of {', '.join(BACKENDS)}")
