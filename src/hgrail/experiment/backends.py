@@ -52,11 +52,12 @@ class LocalBackend:
 
     Never fork: a GL context or threads in the parent would be copied into the workers. When a worker
     dies (SIGKILL, out of memory) the pool breaks; the runs it held are resubmitted, each at most
-    ``retries`` times, and continue from their checkpoints.
+    ``retries`` times, and continue from their checkpoints. ``task`` is what a worker runs (tests inject
+    failures through it).
     """
 
-    def __init__(self, jobs: int, retries: int = 2) -> None:
-        self.jobs, self.retries = max(1, jobs), retries
+    def __init__(self, jobs: int, retries: int = 2, task: Callable[..., str] = execute) -> None:
+        self.jobs, self.retries, self.task = max(1, jobs), retries, task
 
     def run(self, tasks: list[Task], checkpoint_every: int, on_progress: OnProgress, on_done: OnDone) -> None:
         ctx = mp.get_context("spawn")
@@ -66,7 +67,7 @@ class LocalBackend:
             while todo:
                 with ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx) as pool:
                     futures: dict[Future, int] = {
-                        pool.submit(execute, c, folder, checkpoint_every, progress, key): key
+                        pool.submit(self.task, c, folder, checkpoint_every, progress, key): key
                         for key, (c, folder) in todo.items()}
                     self._collect(futures, todo, attempts, progress, on_progress, on_done)
 
@@ -102,8 +103,9 @@ class RayBackend:
     file system on a real cluster).
     """
 
-    def __init__(self, jobs: int, address: str | None = None, retries: int = 2) -> None:
-        self.jobs, self.address, self.retries = max(1, jobs), address, retries
+    def __init__(self, jobs: int, address: str | None = None, retries: int = 2,
+                 task: Callable[..., str] = execute) -> None:
+        self.jobs, self.address, self.retries, self.task = max(1, jobs), address, retries, task
 
     def run(self, tasks: list[Task], checkpoint_every: int, on_progress: OnProgress, on_done: OnDone) -> None:
         ray = import_ray()
@@ -129,7 +131,7 @@ class RayBackend:
         from ray.util.queue import Queue
 
         progress = Queue(actor_options={"num_cpus": 0})
-        remote = ray.remote(num_cpus=1, max_retries=self.retries, retry_exceptions=False)(execute)
+        remote = ray.remote(num_cpus=1, max_retries=self.retries, retry_exceptions=False)(self.task)
         # The task name becomes the worker's process title (``ray::hgrail-...``): visible in ps/top.
         refs = {remote.options(name=f"hgrail-{c.system}-seed{c.seed}").remote(c, folder, checkpoint_every,
                                                                             progress, key): key
