@@ -173,3 +173,9 @@ def test_ray_backend_equals_local_and_retries_a_killed_worker(local_sweep, tmp_p
     assert status == ["resumed"] * 4  # every worker was killed once, and Ray retried it from its checkpoint
     assert results(out) == results(local_sweep)
     shutil.rmtree(out)
+
+
+def test_the_documented_example_sweep_is_valid():
+    path = Path(__file__).parents[1] / "docs" / "examples" / "tau-sweep.toml"
+    sweep = load_sweep(path)
+    assert len(sweep.cells()) == 2 and sweep.seeds == (0, 1, 2)

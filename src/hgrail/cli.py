@@ -7,6 +7,7 @@ is one line on stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -122,6 +123,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # RuntimeError covers ExperimentError and CheckpointError: problems of the folder, not bugs
         print(f"hgrail: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head`: stop quietly, as other Unix tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         hint = f"; resume with: hgrail resume {args.out}" if args.command in ("reproduce", "resume", "sweep") else ""
         print(f"hgrail: interrupted{hint}", file=sys.stderr)
