@@ -47,7 +47,8 @@ def _toward(env: Any, target: tuple[float, float, float]) -> np.ndarray:
 
 def _waypoints(env: Any, xy: tuple[float, float], height: float) -> Iterator[tuple[float, float, float]]:
     x, y, z = env.ee
-    if abs(x - xy[0]) > _EPS or abs(y - xy[1]) > _EPS:
+    tolerance = getattr(env, "position_tolerance", _EPS)
+    if abs(x - xy[0]) > tolerance or abs(y - xy[1]) > tolerance:
         yield (x, y, max(z, SAFE_HEIGHT))  # rise first, so that no other object is touched on the way
         yield (xy[0], xy[1], max(z, SAFE_HEIGHT))
     yield (xy[0], xy[1], height)
@@ -58,8 +59,9 @@ def tabletop_move_to(env: Any, xy: tuple[float, float], height: float, *, record
     """Rise to a safe height, fly above ``xy``, descend to ``height``; return the goal events seen."""
     events: list[str] = []
     steps = 0
+    tolerance = getattr(env, "position_tolerance", _EPS)  # a physics env gets within a few mm, not exactly
     for point in _waypoints(env, xy, height):
-        while max(abs(a - b) for a, b in zip(env.ee, point)) > _EPS:
+        while max(abs(a - b) for a, b in zip(env.ee, point)) > tolerance:
             events += _step(env, _toward(env, point), record)["events"]
             steps += 1
             if steps > max_steps:

@@ -17,6 +17,7 @@ __all__ = ["ENV_IDS", "make_env"]
 # scenario ``env`` key -> (Gymnasium id, entry point, default scenario)
 ENV_IDS = {
     "tabletop": ("hgrail/Tabletop-v0", "hgrail.envs.tabletop_v0:TabletopEnv", "rldm2025-tabletop"),
+    "mujoco": ("hgrail/UR5eTabletop-v0", "hgrail.envs.ur5e_tabletop_v0:UR5eTabletopEnv", "rldm2025-tabletop-mujoco"),
     "reach2d": ("hgrail/Reach2D-v0", "hgrail.envs.reach2d_v0:Reach2DEnv", "icdl2022-reach"),
 }
 

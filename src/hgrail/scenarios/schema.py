@@ -25,6 +25,7 @@ class ScenarioError(ValueError):
 
 ENV_KINDS = {
     "tabletop": {"button", "cylinder", "holder", "box"},
+    "mujoco": {"button", "cylinder", "holder", "box"},  # the same tabletop, simulated in MuJoCo (issue 6)
     "reach2d": {"ball"},
 }
 # Footprint radius (half side for a square box) when an object gives no ``size``: our choice (metres
@@ -32,6 +33,7 @@ ENV_KINDS = {
 DEFAULT_SIZE = {"button": 0.035, "cylinder": 0.025, "holder": 0.045, "box": 0.07, "ball": 40.0}
 DEFAULT_WORKSPACE = {
     "tabletop": {"x": (-0.40, 0.40), "y": (0.30, 0.80), "z": (0.00, 0.30)},
+    "mujoco": {"x": (-0.40, 0.40), "y": (0.30, 0.80), "z": (0.00, 0.30)},
     "reach2d": {"x": (100.0, 2400.0), "y": (50.0, 800.0)},
 }
 # verb -> kinds of its arguments
