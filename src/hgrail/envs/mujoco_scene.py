@@ -183,6 +183,9 @@ def _add_robot(spec: Any, mujoco: Any, paths: tuple[Path, Path]) -> None:
         _set_coef(joint, "damping", _ARM_JOINT_DAMPING)
     for geom in arm.geoms:
         geom.contype = geom.conaffinity = 0
+    # The gripper's options on the arm too: otherwise attach warns of a conflict (and logs it to
+    # MUJOCO_LOG.TXT in the working folder).
+    arm.option.cone, arm.option.impratio = gripper.option.cone, gripper.option.impratio
     arm.attach(gripper, prefix="g/", site=arm.site("attachment_site"))
     for body in arm.bodies:
         body.gravcomp = 1
