@@ -63,7 +63,7 @@ def rollout(env: gym.Env, actions: list[np.ndarray]) -> tuple[list[dict], list[d
 
 # --- registration and the Gymnasium checker --------------------------------------------------------
 def test_registered_ids():
-    assert set(IDS) == {"hgrail/Tabletop-v0", "hgrail/Reach2D-v0"}
+    assert set(IDS) == {"hgrail/Tabletop-v0", "hgrail/Reach2D-v0", "hgrail/UR5eTabletop-v0"}
     for env_id in IDS:
         assert env_id.startswith("hgrail/")
         assert env_id in gym.registry
