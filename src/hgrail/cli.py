@@ -101,7 +101,19 @@ def _build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--epochs", type=int, default=None, help="run length (default 500 per phase)")
     gen.add_argument("--out", type=Path, required=True, help="TOML file to write")
     gen.add_argument("--overwrite", action="store_true")
+    _add_render(sub)
     return parser
+
+
+def _add_render(sub: argparse._SubParsersAction) -> None:
+    ren = sub.add_parser("render", help="pictures of the MuJoCo world (hgrail/UR5eTabletop-v0): a PNG or a GIF clip")
+    ren.add_argument("--scenario", default="rldm2025-tabletop-mujoco", help="built-in name or TOML path (tabletop)")
+    ren.add_argument("--out", type=Path, required=True, help="PNG file to write (a GIF with --clip)")
+    ren.add_argument("--phase", type=int, default=0, help="phase of the schedule (default 0)")
+    ren.add_argument("--view", default="perspective", choices=["top", "perspective"],
+                     help="top: the agent's 64x64 camera, upscaled 8x; perspective: 640x480 with the robot")
+    ren.add_argument("--clip", action="store_true", help="write a GIF of one scripted epoch instead")
+    ren.add_argument("--seed", type=int, default=0)
 
 
 def _backend_options(parser: argparse.ArgumentParser) -> None:
@@ -117,7 +129,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         handler = {"demo": _demo, "run": _run, "reproduce": _reproduce, "resume": _resume, "report": _report,
-                   "compare-reference": _compare_reference, "scenario": _scenario, "sweep": _sweep}[args.command]
+                   "compare-reference": _compare_reference, "scenario": _scenario, "sweep": _sweep,
+                   "render": _render}[args.command]
         return handler(args)
     except (UsageError, ScenarioError, ConfigError, RuntimeError) as err:
         # RuntimeError covers ExperimentError and CheckpointError: problems of the folder, not bugs
@@ -405,6 +418,23 @@ def _report(args: argparse.Namespace) -> int:
     except FileNotFoundError as err:
         raise UsageError(str(err)) from None
     print(f"report: {folder}/report.html ({folder}/summary.md)")
+    return 0
+
+
+# --- render (the MuJoCo world) ------------------------------------------------------------------
+def _render(args: argparse.Namespace) -> int:
+    from .envs.mujoco_render import make_render_env, save_clip, save_scene
+
+    scenario = load_scenario(args.scenario)
+    if scenario.env not in ("tabletop", "mujoco") or not 0 <= args.phase < len(scenario.phases):
+        raise UsageError(f"render needs a tabletop scenario and a phase in 0..{len(scenario.phases) - 1}")
+    env = make_render_env(scenario, args.phase, args.seed)
+    if args.clip:
+        out, events, frames = save_clip(env, args.out)
+        print(f"{out}: {frames} steps of a scripted epoch, events: {', '.join(events) or 'none'}")
+    else:
+        print(f"{save_scene(env, args.out, args.view)}: {args.view} view, phase {args.phase}")
+    env.close()
     return 0
 
 

@@ -37,6 +37,10 @@ from .rendering import COLORS
 __all__ = ["MissingExtraError", "import_mujoco", "robot_model_paths", "SceneModel", "build_scene", "park",
            "MODEL_DIR_ENV", "TIP_OFFSET", "TABLE_RGB", "button_rgba"]
 
+# Headless rendering unless the user chose a backend; at import too, so that an `import mujoco` that
+# follows an import of this module gets EGL (the default, GLFW, needs a display).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 MODEL_DIR_ENV = "HGRAIL_MENAGERIE"  #: env var: a folder with universal_robots_ur5e/ and robotiq_2f85/
 TABLE_RGB = (150, 138, 120)  # the twin's table colour
 HOLDER_RGB, BOX_RIM_RGB, BOX_FLOOR_RGB = (60, 60, 60), (110, 72, 36), (165, 120, 70)  # the twin's colours

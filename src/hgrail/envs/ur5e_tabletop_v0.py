@@ -47,8 +47,17 @@ from numpy.typing import NDArray
 
 from ..scenarios import Scenario
 from ..scenarios.world import Contact, WorldState
-from .mujoco_scene import (BOX_WALL_HEIGHT, BUTTON_PRESSED, CYLINDER_HALF, PARK_Z, SceneModel, build_scene,
-                           button_rgba, import_mujoco, park)
+from .mujoco_scene import (
+    BOX_WALL_HEIGHT,
+    BUTTON_PRESSED,
+    CYLINDER_HALF,
+    PARK_Z,
+    SceneModel,
+    build_scene,
+    button_rgba,
+    import_mujoco,
+    park,
+)
 from .scene import Scene, SceneEnvMixin, is_partial_reset, resolve_scenario
 
 __all__ = ["UR5eTabletopEnv", "PhysicalScene"]
@@ -263,6 +272,10 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
             # an object in the way): the arm stops where it is.
             if resting and self._idle() and not self._gripper_wants_change():
                 break
+        # After mj_step the positions and contacts in MjData are one step old; recompute them from the
+        # state, so that what the env reads is a function of the state alone (and a restored snapshot,
+        # mj_setState + mj_forward, reads exactly the same).
+        mj.mj_forward(m, d)
 
     def _gripper_wants_change(self) -> bool:
         return self._desired_ctrl(True) != self.data.ctrl[0]

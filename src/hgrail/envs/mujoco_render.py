@@ -1,0 +1,109 @@
+"""Pictures of ``hgrail/UR5eTabletop-v0`` for people: scene PNGs and short GIF clips (``hgrail render``).
+
+The clip shows one epoch of a scripted tour: the arm acts on the object of every goal the phase allows
+now, in scenario order, until nothing more can be reached (the agent's own top view beside a
+perspective view with the robot). The tour reads the env's geometry, as a person would; the agent never can.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..scenarios import Scenario
+
+__all__ = ["make_render_env", "save_scene", "save_clip", "tour"]
+
+_SAFE = 0.20  # above every object: flying here touches nothing
+_ACT_HEIGHT = {"press": 0.01, "grab": 0.015, "place": 0.06}  # fingertip height per verb (as tests/scripted.py)
+
+
+def make_render_env(scenario: Scenario, phase: int, seed: int) -> Any:
+    """The MuJoCo env of ``scenario`` in ``phase``, after a full reset with ``seed``."""
+    from .ur5e_tabletop_v0 import UR5eTabletopEnv
+
+    env = UR5eTabletopEnv(scenario=scenario)
+    env.reset(seed=seed)
+    if phase:
+        env.set_phase(phase)
+        env.reset()
+    return env
+
+
+def _image_module() -> Any:
+    try:
+        from PIL import Image
+    except ImportError:
+        raise RuntimeError('saving pictures needs Pillow; install the extra: pip install "hgrail[images]"') from None
+    return Image
+
+
+def save_scene(env: Any, out: Path, view: str, scale: int = 8) -> Path:
+    """Write the ``top`` agent frame (upscaled ``scale`` times, nearest) or the 640x480 ``perspective``."""
+    Image = _image_module()
+    if view == "top":
+        frame = env._frame
+        image = Image.fromarray(frame).resize((frame.shape[1] * scale, frame.shape[0] * scale), Image.NEAREST)
+    else:
+        image = Image.fromarray(env.render_view("perspective", 640, 480))
+    image.save(out)
+    return out
+
+
+def _move(env: Any, point: tuple[float, float, float], frames: list, max_steps: int = 30) -> list[str]:
+    events: list[str] = []
+    for _ in range(max_steps):
+        delta = (np.asarray(point) - np.asarray(env.ee)) / env.max_move
+        if float(np.abs(delta).max()) * env.max_move < env.position_tolerance:
+            break
+        norm = float(np.linalg.norm(delta))
+        action = delta / norm if norm > 1.0 else delta
+        info = env.step(action.astype(np.float32))[4]
+        events += info["events"]
+        frames.append(_composite(env))
+    return events
+
+
+def _act(env: Any, event: tuple[str, ...], frames: list) -> list[str]:
+    """Fly over the event's object (the box for a placement), go down to act, come back up."""
+    x, y = env.scenario.object(event[-1]).position
+    events = _move(env, (*env.ee[:2], max(env.ee[2], _SAFE)), frames)
+    events += _move(env, (x, y, _SAFE), frames)
+    events += _move(env, (x, y, _ACT_HEIGHT[event[0]]), frames)
+    events += _move(env, (x, y, _SAFE), frames)
+    return events
+
+
+def tour(env: Any, frames: list, max_acts: int = 12) -> list[str]:
+    """Act on every goal the phase allows, in scenario order, until none is left; return the events."""
+    events: list[str] = []
+    for _ in range(max_acts):
+        flags = env.scene.flag_map
+        todo = [g.event for g in env.scenario.goals
+                if not flags[g.name] and env.scenario.goal_present(g, env.scene.phase) and env.scene.allows(g.event)
+                and (g.event[0] != "place" or env.scene.state.held == g.event[1])]
+        if not todo:
+            break
+        events += _act(env, todo[0], frames)
+    return events
+
+
+def _composite(env: Any, height: int = 192) -> NDArray[np.uint8]:
+    """The agent's 64x64 top view (nearest, upscaled) beside a perspective view with the robot."""
+    top = np.repeat(np.repeat(env._frame, height // env._frame.shape[0], axis=0), height // env._frame.shape[1],
+                    axis=1)
+    view = env.render_view("perspective", height * 4 // 3, height)
+    return np.concatenate([top, view], axis=1)
+
+
+def save_clip(env: Any, out: Path, fps: int = 8) -> tuple[Path, list[str], int]:
+    """Write a GIF of one scripted epoch (see :func:`tour`); return the path, the events and the frame count."""
+    Image = _image_module()
+    frames = [_composite(env)]
+    events = tour(env, frames)
+    images = [Image.fromarray(f).quantize(colors=64, method=Image.Quantize.MEDIANCUT) for f in frames[::2]]
+    images[0].save(out, save_all=True, append_images=images[1:], duration=int(2000 / fps), loop=0, optimize=True)
+    return out, events, len(frames)
