@@ -200,7 +200,7 @@ class _Display:
 
     def _eta(self) -> str:
         frac, elapsed = self._fraction(), time.monotonic() - self.t0
-        if frac <= 0:
+        if frac < 0.02:  # too early: start-up (a Ray cluster, say) would dominate the estimate
             return "?"
         left = elapsed * (1 - frac) / frac
         return f"{int(left // 60)}m{int(left % 60):02d}s"
