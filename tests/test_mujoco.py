@@ -159,7 +159,7 @@ def test_press_is_read_from_the_joint_and_the_light_latches(env):
     assert (lit[:3] > off[:3]).all()
     for _ in range(3):
         env.step(np.array([0, 0, 1], dtype=np.float32))
-    assert env.data.qpos[cap] > -0.005  # the spring pushed it back up
+    assert env.data.qpos[cap] > -0.001  # the spring pushed it back up
     np.testing.assert_array_equal(env.model.geom_rgba[geom], lit)  # still lit
     env.reset(options={"partial": True})
     np.testing.assert_array_equal(env.model.geom_rgba[geom], lit)

@@ -141,7 +141,7 @@ def build_scene(scenario: Scenario, model_dir: str | Path | None = None) -> Scen
     world.add_light(name="sun", pos=[0, 0.5, 2.5], dir=[0, 0, -1], castshadow=False, diffuse=[0.5, 0.5, 0.5],
                     specular=[0, 0, 0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.05], pos=[0, 0, -0.75],
-                   rgba=[0.3, 0.3, 0.32, 1], contype=0, conaffinity=0)
+                   rgba=[0.3, 0.3, 0.32, 1], contype=_WORLD, conaffinity=_WORLD)  # catches what falls off
     world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.75, 0.65, 0.02], pos=[0, 0.40, -0.02],
                    rgba=_rgba(TABLE_RGB), contype=_WORLD, conaffinity=_WORLD)
     _add_robot(spec, mujoco, robot_model_paths(model_dir))
@@ -205,7 +205,7 @@ def _add_robot(spec: Any, mujoco: Any, paths: tuple[Path, Path]) -> None:
     weld.data[5] = -TIP_OFFSET  # relpose: body2 (gripper base) in body1 (target) frame
     weld.data[6] = 1.0
     weld.data[10] = 1.0  # torquescale
-    weld.solref = [0.01, 1.0]
+    weld.solref = [0.005, 1.0]
 
 
 def _add_object(spec: Any, mujoco: Any, obj: ObjectSpec, scenario: Scenario) -> tuple[float, float, float]:
@@ -220,6 +220,7 @@ def _add_object(spec: Any, mujoco: Any, obj: ObjectSpec, scenario: Scenario) -> 
         press = cap.add_joint(name=f"{obj.name}/press", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
                       range=[-BUTTON_TRAVEL, 0], limited=mujoco.mjtLimited.mjLIMITED_TRUE, solref_limit=[0.005, 1.0])
         _set_coef(press, "stiffness", 40.0)
+        press.springref = 0.01  # preloaded (0.4 N) against the top stop: the cap rests up, not sagging 5 mm
         _set_coef(press, "damping", 1.0)
         cap.add_geom(name=f"{obj.name}/cap", type=G.mjGEOM_CYLINDER, size=[0.8 * obj.size, BUTTON_CAP_HALF, 0],
                      mass=0.02, rgba=button_rgba(obj.color, False), contype=_CAP, conaffinity=_CAP)
@@ -237,9 +238,13 @@ def _add_object(spec: Any, mujoco: Any, obj: ObjectSpec, scenario: Scenario) -> 
     z = (HOLDER_TOP if on_holder else 0.0) + CYLINDER_HALF
     body = world.add_body(name=obj.name, pos=[x, y, z])
     body.add_freejoint(name=f"{obj.name}/free")
-    body.add_geom(name=f"{obj.name}/geom", type=G.mjGEOM_CYLINDER, size=[obj.size, CYLINDER_HALF, 0], mass=0.1,
-                  friction=[1.0, 0.005, 0.0001], rgba=_rgba(COLORS.get(obj.color, COLORS["red"])),
-                  contype=_WORLD, conaffinity=_WORLD, condim=4)
+    # A light (50 g), rubber-coated cylinder: priority 2 makes its friction (1.2, not the pads' 0.7) and
+    # its contact stiffness (the pads' own solref/solimp) the ones of finger contacts. Measured: with
+    # 0.1 kg and MuJoCo's default (soft) contacts it creeps out of the pads over a few 5 cm moves.
+    body.add_geom(name=f"{obj.name}/geom", type=G.mjGEOM_CYLINDER, size=[obj.size, CYLINDER_HALF, 0], mass=0.05,
+                  friction=[1.2, 0.005, 0.0001], priority=2, rgba=_rgba(COLORS.get(obj.color, COLORS["red"])),
+                  contype=_WORLD, conaffinity=_WORLD, condim=4, solref=[0.004, 1.0],
+                  solimp=[0.95, 0.99, 0.001, 0.5, 2.0])  # stiff contacts, as the 2F-85's pads have
     # The clamp: a weld to the world, active while the cylinder stands in its holder or lies in a box
     # (the env sets where). Without it the arm, exploring at low height, knocks the cylinder over and it
     # rolls on: every step a new frame change, i.e. a spurious goal. With it, only the fingers take it.

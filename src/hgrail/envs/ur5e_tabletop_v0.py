@@ -63,9 +63,11 @@ from .scene import Scene, SceneEnvMixin, is_partial_reset, resolve_scenario
 __all__ = ["UR5eTabletopEnv", "PhysicalScene"]
 
 _CHUNK = 5  # physics steps between checks of the settling condition
+_RAMP = 0.015  # metres the mocap target moves per chunk (1.5 m/s)
 _MAX_CHUNKS = 40  # at most 200 physics steps (0.4 s simulated) per env step
 _TOLERANCE = 0.002  # scripted tests may expect the fingertips within 2 x 2 mm of a target
-_AT_REST = 0.0002  # settled: moving less than 0.2 mm over a chunk (2 cm/s)
+_CLEARANCE = 0.004  # lowest fingertip target above the table top
+_AT_REST = 0.0005  # settled: moving less than 0.5 mm over a chunk (5 cm/s)
 _OPEN, _CLOSED = 0.0, 255.0  # 2F-85 actuator range
 _REACH = 0.90  # horizontal reach of the fingertips pointing down (measured with the IK: 0.92 m)
 _MIN_REACH = 0.15
@@ -133,6 +135,8 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
         self._high = np.array([ws["x"][1], ws["y"][1], ws["z"][1]])
         self.start_height = min(max(start_height, self._low[2]), self._high[2])
         self._inv_extent = 1.0 / (self._high - self._low)
+        # The fingertips stop _CLEARANCE above the table: pressed on it they grind and never settle.
+        self._floor = self._low + (0.0, 0.0, max(0.0, _CLEARANCE - self._low[2]))
         self.position_tolerance = 2 * _TOLERANCE  #: how close scripted tests can expect the fingertips to get
         self.sm: SceneModel = build_scene(self.scenario, model_dir)
         self.model = self.sm.model
@@ -203,8 +207,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
         target = self._ee.copy()
         if norm > 1e-12:
             target += a * (self.max_move * min(norm, 1.0) / norm)
-        target = self._reachable(np.clip(target, self._low, self._high))
-        self.data.mocap_pos[self.sm.mocap] = target
+        target = self._reachable(np.clip(target, self._floor, self._high))
         self._simulate(target)
         before = self.scene.state
         events = self.scene.touch(self._contacts())
@@ -262,7 +265,13 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
         m, d, mj, tip = self.model, self.data, self.mujoco, self.sm.tip_site
         before = d.site_xpos[tip].copy()
         resting = False
+        mocap = d.mocap_pos[self.sm.mocap]
         for _ in range(_MAX_CHUNKS):
+            # The target glides at most _RAMP per chunk: a 5 cm jump of a stiff weld would jerk the
+            # arm (accelerations of hundreds of m/s^2) and fling a held cylinder out of the fingers.
+            gap = target - mocap
+            dist = float(np.sqrt(gap @ gap))
+            mocap += gap if dist <= _RAMP else gap * (_RAMP / dist)
             self._gripper(resting)
             mj.mj_step(m, d, nstep=_CHUNK)
             now = d.site_xpos[tip]
@@ -342,9 +351,15 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
             elif self._idle():
                 self._releasing = None  # landed elsewhere
                 self.scene.drop()
-        elif not self._touching_pads(state.held):
+        elif not self._in_hand(state.held):
             self.scene.drop()
         return out
+
+    def _in_hand(self, cylinder: str) -> bool:
+        """The cylinder is still between the fingers (by geometry: a pad contact can flicker mid-move)."""
+        pos, tip = self.data.xpos[self.sm.body[cylinder]], self.data.site_xpos[self.sm.tip_site]
+        radius = self.scenario.object(cylinder).size
+        return _dist_xy(pos, tip) < radius + 0.01 and -0.03 < pos[2] - tip[2] < 0.09
 
     def _clamp_changes(self, before: WorldState) -> None:
         """A grabbed cylinder leaves its clamp; a placed one is clamped where it lies in the box."""
