@@ -5,8 +5,10 @@ from __future__ import annotations
 import json
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -179,3 +181,44 @@ def test_the_documented_example_sweep_is_valid():
     path = Path(__file__).parents[1] / "docs" / "examples" / "tau-sweep.toml"
     sweep = load_sweep(path)
     assert len(sweep.cells()) == 2 and sweep.seeds == (0, 1, 2)
+
+
+def _status(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text()
+    except OSError:  # gone meanwhile
+        return "zombie"
+
+
+def _children(pid: int) -> set[int]:
+    out = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        out |= {int(c) for c in (task / "children").read_text().split()}
+    return out
+
+
+@pytest.mark.slow
+def test_sigterm_stops_the_workers_at_once_and_the_sweep_resumes(tmp_path):
+    path = write(tmp_path, SWEEP.replace("epochs = 30", "epochs = 200").replace(', "s-gd"', ""))
+    out = tmp_path / "out"
+    cmd = [str(Path(sys.executable).with_name("hgrail")), "sweep", str(path), "--out", str(out), "--jobs", "2",
+           "--checkpoint-every", "5", "--no-report"]
+    with subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True) as proc:
+        try:
+            deadline = time.monotonic() + 120
+            while not list(out.rglob("checkpoint.pkl")):
+                assert proc.poll() is None and time.monotonic() < deadline, "no checkpoint before the end"
+                time.sleep(0.05)
+            workers = _children(proc.pid)
+            proc.send_signal(signal.SIGTERM)  # to the driver only, as a batch scheduler may
+            assert proc.wait(timeout=30) == 130
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert f"resume with: hgrail resume {out}" in proc.stderr.read()
+    time.sleep(0.5)
+    alive = [p for p in workers if Path(f"/proc/{p}").exists() and "zombie" not in _status(p)]
+    assert not alive, "workers outlived the driver"
+    resumed = hgrail("resume", out, "--jobs", 2)
+    assert resumed.returncode == 0, resumed.stderr
+    assert re.search(r"runs: [01] ran, [12] resumed, 0 already finished", resumed.stderr)  # checkpoints used

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -116,6 +117,10 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
     ren.add_argument("--seed", type=int, default=0)
 
 
+def _interrupt(signum: int, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def _backend_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", default="local", choices=["local", "ray"],
                         help="local: worker processes here (default); ray: tasks on a Ray cluster")
@@ -126,8 +131,11 @@ def _backend_options(parser: argparse.ArgumentParser) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hgrail`` program; returns the exit code."""
     args = argparse.Namespace(command="")
+    previous = signal.getsignal(signal.SIGTERM)
     try:
         args = _build_parser().parse_args(argv)
+        if args.command in _RESUMABLE:
+            signal.signal(signal.SIGTERM, _interrupt)  # a batch scheduler's stop: as Ctrl-C, resumable
         handler = {"demo": _demo, "run": _run, "reproduce": _reproduce, "resume": _resume, "report": _report,
                    "compare-reference": _compare_reference, "scenario": _scenario, "sweep": _sweep,
                    "render": _render}[args.command]
@@ -140,9 +148,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except KeyboardInterrupt:
-        hint = f"; resume with: hgrail resume {args.out}" if args.command in ("reproduce", "resume", "sweep") else ""
+        hint = f"; resume with: hgrail resume {args.out}" if args.command in _RESUMABLE else ""
         print(f"hgrail: interrupted{hint}", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+_RESUMABLE = ("reproduce", "resume", "sweep", "compare-reference")
 
 
 # --- scenario ---------------------------------------------------------------------------------

@@ -37,7 +37,7 @@ def _drain(progress: Any, on_progress: OnProgress) -> None:
     while True:
         try:
             key, p = progress.get_nowait()
-        except queue_mod.Empty:  # ray.util.queue.Empty is a subclass
+        except queue_mod.Empty:
             return
         on_progress(key, p)
 
@@ -64,35 +64,38 @@ class LocalBackend:
         todo, attempts = dict(enumerate(tasks)), Counter[int]()
         with ctx.Manager() as manager:
             progress = manager.Queue()
+            ours = set(mp.active_children())  # the manager: it must outlive the pools
             while todo:
-                with ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx) as pool:
-                    futures: dict[Future, int] = {
-                        pool.submit(self.task, c, folder, checkpoint_every, progress, key): key
-                        for key, (c, folder) in todo.items()}
+                pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx)
+                futures: dict[Future, int] = {
+                    pool.submit(self.task, c, folder, checkpoint_every, progress, key): key
+                    for key, (c, folder) in todo.items()}
+                try:
                     self._collect(futures, todo, attempts, progress, on_progress, on_done)
+                except BaseException:  # Ctrl-C, SIGTERM, an error: stop the workers now, not at their end
+                    for child in set(mp.active_children()) - ours:
+                        child.terminate()
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    raise
+                pool.shutdown()
 
     def _collect(self, futures: dict[Future, int], todo: dict[int, Task], attempts: Counter[int], progress: Any,
                  on_progress: OnProgress, on_done: OnDone) -> None:
         pending = set(futures)
-        try:
-            while pending:
-                done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                _drain(progress, on_progress)
-                for f in done:
-                    key = futures[f]
-                    try:
-                        status = f.result()
-                    except BrokenProcessPool:  # the task stays in ``todo`` for the next pool
-                        attempts[key] += 1
-                        if attempts[key] > self.retries:
-                            raise _lost(str(todo[key][1]), self.retries) from None
-                        continue
-                    del todo[key]
-                    on_done(key, status)
-        except BaseException:
-            for f in pending:
-                f.cancel()
-            raise
+        while pending:
+            done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            _drain(progress, on_progress)
+            for f in done:
+                key = futures[f]
+                try:
+                    status = f.result()
+                except BrokenProcessPool:  # the task stays in ``todo`` for the next pool
+                    attempts[key] += 1
+                    if attempts[key] > self.retries:
+                        raise _lost(str(todo[key][1]), self.retries) from None
+                    continue
+                del todo[key]
+                on_done(key, status)
 
 
 class RayBackend:
@@ -128,9 +131,8 @@ class RayBackend:
 
     def _run(self, ray: Any, tasks: list[Task], checkpoint_every: int, on_progress: OnProgress,
              on_done: OnDone) -> None:
-        from ray.util.queue import Queue
-
-        progress = Queue(actor_options={"num_cpus": 0})
+        mailbox = ray.remote(num_cpus=0)(_Mailbox).remote()
+        progress = _RayProgress(mailbox)
         remote = ray.remote(num_cpus=1, max_retries=self.retries, retry_exceptions=False)(self.task)
         # The task name becomes the worker's process title (``ray::hgrail-...``): visible in ps/top.
         refs = {remote.options(name=f"hgrail-{c.system}-seed{c.seed}").remote(c, folder, checkpoint_every,
@@ -139,7 +141,8 @@ class RayBackend:
         try:
             while refs:
                 done, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
-                _drain(progress, on_progress)
+                for key, p in ray.get(mailbox.take.remote()):
+                    on_progress(key, p)
                 for ref in done:
                     key = refs.pop(ref)
                     on_done(key, self._result(ray, ref, tasks[key]))
@@ -155,6 +158,31 @@ class RayBackend:
             raise err.cause from None
         except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError):
             raise _lost(str(task[1]), self.retries) from None
+
+
+class _Mailbox:
+    """A Ray actor collecting progress messages until the driver takes them."""
+
+    def __init__(self) -> None:
+        self.items: list = []
+
+    def put(self, item: Any) -> None:
+        self.items.append(item)
+
+    def take(self) -> list:
+        items, self.items = self.items, []
+        return items
+
+
+class _RayProgress:
+    """The ``progress.put`` of :func:`execute`, fire and forget. A task blocked in ``ray.get`` would lend
+    its CPU to another task, so waiting on a queue would start more runs at once than there are CPUs."""
+
+    def __init__(self, mailbox: Any) -> None:
+        self.mailbox = mailbox
+
+    def put(self, item: Any) -> None:
+        self.mailbox.put.remote(item)
 
 
 def import_ray() -> Any:
