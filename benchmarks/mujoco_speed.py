@@ -8,7 +8,8 @@ Usage: python benchmarks/mujoco_speed.py [--steps N] [--repeats R]
    cached by what it shows), IK (the arm placed at each reset) and the rest (perception, contacts, rules).
 2. Render cost without the cache: the 64x64 agent view and the 640x480 perspective view.
 3. The controller choice for one 5 cm move (6 directions): the mocap weld of the env vs damped least
-   squares IK on MuJoCo's Jacobian driving the unmodified Menagerie position actuators; mink if installed.
+   squares IK on MuJoCo's Jacobian driving the unmodified Menagerie position actuators; mink's IK if it is
+   installed (it is not a dependency: ``pip install mink`` to include it).
 """
 
 from __future__ import annotations
@@ -178,9 +179,12 @@ def dls_moves(mj: Any, env: UR5eTabletopEnv) -> tuple[float, float, float, float
         d.qpos[:6] = d.ctrl[:6] = start_q
         mj.mj_forward(m, d)
         target = d.site_xpos[site] + move
-        t0 = time.perf_counter()
-        q, it = dls(mj, m, d, scratch, site, body, target, env._down)
-        solve_ms.append(1e3 * (time.perf_counter() - t0))
+        best = np.inf
+        for _ in range(10):  # the least disturbed of 10 solves
+            t0 = time.perf_counter()
+            q, it = dls(mj, m, d, scratch, site, body, target, env._down)
+            best = min(best, time.perf_counter() - t0)
+        solve_ms.append(1e3 * best)
         iters.append(it)
         d.ctrl[:6] = q
         t0 = time.perf_counter()
@@ -204,10 +208,43 @@ def controllers() -> None:
     print(f"   DLS IK + Menagerie actuators   {n:6.0f} physics steps  {walls:6.1f} ms  + IK {solve:.3f} ms "
           f"({iters:.1f} iterations) to reach 2 mm")
     try:
-        import mink  # noqa: F401
+        import mink
     except ImportError:
         print("   mink: not installed (feasibility.md §1 measured 0.76 ms per solve_ik iteration, 2 per move)")
+    else:
+        solve, iters = mink_moves(mink, env)
+        print(f"   mink solve_ik (daqp)                           IK {solve:.3f} ms ({iters:.1f} iterations) "
+              "per 5 cm move, then the same tracking as DLS")
     env.close()
+
+
+def mink_moves(mink: Any, env: UR5eTabletopEnv) -> tuple[float, float]:
+    """mink's differential IK on the env's model (fingertip site, position and orientation): ms per
+    solve of a 5 cm move (iterations of solve_ik + integrate until 0.1 mm) and the iterations."""
+    m, site = env.model, "ur/g/tip"
+    start_q = env.data.qpos.copy()
+    start_q[env.sm.arm_qpos] = env._solve_ik(np.array([0.0, 0.55, 0.15]))
+    config = mink.Configuration(m)
+    task = mink.FrameTask(frame_name=site, frame_type="site", position_cost=1.0, orientation_cost=1.0)
+    times, iters = [], []
+    for move in MOVES:
+        config.update(start_q)
+        target = config.get_transform_frame_to_world(site, "site").translation() + move
+        task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(env._down.copy()), target))
+        best = np.inf
+        for _ in range(10):  # the least disturbed of 10 solves
+            config.update(start_q)
+            t0 = time.perf_counter()
+            for it in range(1, 51):
+                velocity = mink.solve_ik(config, [task], 1.0, solver="daqp", damping=1e-3)
+                config.integrate_inplace(velocity, 1.0)
+                reached = config.get_transform_frame_to_world(site, "site").translation()
+                if float(np.abs(reached - target).max()) < 1e-4:
+                    break
+            best = min(best, time.perf_counter() - t0)
+        times.append(1e3 * best)
+        iters.append(it)
+    return float(np.mean(times)), float(np.mean(iters))
 
 
 def main() -> None:

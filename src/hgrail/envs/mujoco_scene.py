@@ -297,12 +297,12 @@ def _add_cameras(world: Any, mujoco: Any, scenario: Scenario) -> None:
     half = max(x1 - x0, y1 - y0) / 2 + 0.05
     world.add_camera(name="top", pos=[(x0 + x1) / 2, (y0 + y1) / 2, 1.5], quat=[1, 0, 0, 0],
                      proj=mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC, fovy=2 * half)
-    eye, look = np.array([0.95, -0.55, 0.85]), np.array([0.0, 0.45, 0.05])
+    eye, look = np.array([1.05, -0.35, 0.95]), np.array([0.0, 0.40, 0.10])
     forward = (look - eye) / np.linalg.norm(look - eye)
     right = np.cross(forward, [0, 0, 1])
     right /= np.linalg.norm(right)
     up = np.cross(right, forward)
-    world.add_camera(name="perspective", pos=eye.tolist(), xyaxes=[*right.tolist(), *up.tolist()], fovy=50)
+    world.add_camera(name="perspective", pos=eye.tolist(), xyaxes=[*right.tolist(), *up.tolist()], fovy=45)
 
 
 def _index(model: Any, mujoco: Any, scenario: Scenario, home: dict) -> SceneModel:
