@@ -235,7 +235,9 @@ def mink_moves(mink: Any, env: UR5eTabletopEnv) -> tuple[float, float]:
         for _ in range(10):  # the least disturbed of 10 solves
             config.update(start_q)
             t0 = time.perf_counter()
-            for it in range(1, 51):
+            it = 0
+            while it < 50:
+                it += 1
                 velocity = mink.solve_ik(config, [task], 1.0, solver="daqp", damping=1e-3)
                 config.integrate_inplace(velocity, 1.0)
                 reached = config.get_transform_frame_to_world(site, "site").translation()
