@@ -123,7 +123,12 @@ class RayBackend:
         if ray.is_initialized():
             return False
         if self.address:
-            ray.init(address=self.address, log_to_driver=False)
+            try:
+                ray.init(address=self.address, log_to_driver=False)
+            except Exception as err:  # Ray raises ConnectionError, ValueError, RuntimeError... by case
+                first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+                raise ExperimentError(f"cannot use the Ray cluster at {self.address} ({first}); "
+                                      "check --address, or omit it to start a local cluster") from None
         else:
             os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a private local cluster needs no token
             ray.init(num_cpus=self.jobs, include_dashboard=False, log_to_driver=False)
