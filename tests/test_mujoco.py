@@ -218,8 +218,10 @@ GENERATED = generate_scenario(6, 3, 2, seed=4, env="tabletop")
 def plan(scenario) -> list[str]:
     """A visit order that first fails preconditions and then reaches every goal it can."""
     buttons = [o.name for o in scenario.objects if o.kind == "button"]
-    others = [o.name for o in scenario.objects if o.kind in ("cylinder", "box")]
-    return others + buttons[::-1] + buttons + others + buttons + others
+    cylinders = [o.name for o in scenario.objects if o.kind == "cylinder"]
+    boxes = [o.name for o in scenario.objects if o.kind == "box"]
+    # The boxes in both orders: exclusive boxes (G5 / G6) are each reached in some pass.
+    return cylinders + boxes + buttons[::-1] + buttons + cylinders + boxes[::-1] + buttons + cylinders + boxes
 
 
 def events_per_phase(env, scenario) -> list[list[list[str]]]:
@@ -240,7 +242,7 @@ def test_parity_with_the_twin(text):
     physics = UR5eTabletopEnv(scenario=scenario)
     assert events_per_phase(physics, scenario) == twin
     reached = {g for phase in twin for step in phase for g in step}
-    assert len(reached) >= len(scenario.goals) - 1  # the plan is a real test: it reaches (nearly) everything
+    assert reached == {g.name for g in scenario.goals}  # the plan is a real test: every goal happens
     physics.close()
 
 
@@ -254,14 +256,15 @@ def test_model_dir_override(tmp_path, monkeypatch):
         robot_model_paths(tmp_path)
 
 
-def test_missing_mujoco_is_one_line(monkeypatch, capsys):
+def test_missing_mujoco_is_one_line(monkeypatch, capsys, tmp_path):
     monkeypatch.setitem(sys.modules, "mujoco", None)  # `import mujoco` now raises ImportError
     with pytest.raises(MissingExtraError, match=r'pip install "hgrail\[mujoco\]"') as err:
         import_mujoco()
     assert "\n" not in str(err.value)
     with pytest.raises(MissingExtraError):
         UR5eTabletopEnv()
-    code = main(["render", "--scenario", "rldm2025-tabletop-mujoco", "--out", "unused.png"])
-    assert code == 2
-    stderr = capsys.readouterr().err
-    assert stderr.count("\n") == 1 and 'pip install "hgrail[mujoco]"' in stderr and "Traceback" not in stderr
+    for argv in (["render", "--scenario", "rldm2025-tabletop-mujoco", "--out", str(tmp_path / "x.png")],
+                 ["run", "--scenario", "rldm2025-tabletop-mujoco", "--epochs", "1", "--out", str(tmp_path / "r")]):
+        assert main(argv) == 2
+        stderr = capsys.readouterr().err
+        assert stderr.count("\n") == 1 and 'pip install "hgrail[mujoco]"' in stderr and "Traceback" not in stderr

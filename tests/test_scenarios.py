@@ -134,7 +134,7 @@ BAD = {
     "bad workspace bounds": (edit("x = [-0.40, 0.40]", "x = [0.40, -0.40]"), ["workspace.x"]),
     "missing name": (edit('name = "mini"\n', ""), ["name", "missing"]),
     "missing env": (edit('env = "tabletop"\n', ""), ["env", "missing"]),
-    "unknown env": (edit('env = "tabletop"', 'env = "mujoco"'), ["env", "mujoco"]),
+    "unknown env": (edit('env = "tabletop"', 'env = "gazebo"'), ["env", "gazebo"]),  # mujoco is a known env (issue 6)
     "epochs not an int": (edit("epochs = 10", 'epochs = "ten"'), ["epochs", "ten"]),
     "epochs a bool": (edit("epochs = 10", "epochs = true"), ["epochs"]),
     "epochs zero": (edit("epochs = 10", "epochs = 0"), ["epochs", "positive"]),
@@ -346,7 +346,7 @@ def test_formula_names():
 
 # --- loading -------------------------------------------------------------------------------------------------
 def test_builtin_names():
-    assert builtin_names() == ["icdl2022-reach", "rldm2025-tabletop"]
+    assert builtin_names() == ["icdl2022-reach", "rldm2025-tabletop", "rldm2025-tabletop-mujoco"]
 
 
 @pytest.mark.parametrize("name", ["rldm2025-tabletop", "icdl2022-reach"])

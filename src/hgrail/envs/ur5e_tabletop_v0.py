@@ -18,14 +18,15 @@ the facts come from: MuJoCo's physics.
   one compiled model serves every phase, the state vector keeps its size, a phase change costs nothing.
 
 Control: each step moves a mocap target by ``max_move * min(|a|, 1)`` along ``a`` (clipped to the
-workspace and to the arm's reach) and steps physics in chunks of 5 steps (2 ms each) until the
-fingertips are within 2 mm of it and at rest, the fingers have stopped and a falling cylinder has
-landed (at most 200 steps). **Why a mocap weld** (measured on this machine, ``benchmarks/mujoco_speed.py``,
-docs/mujoco.md): a 5 cm move settles in about 25 physics steps with the weld on the gripper base, while
-the MuJoCo-Jacobian damped least squares IK (0.07 ms a solve, 2 iterations) driving the Menagerie
-position actuators needs about 320 steps to get within 2 mm (feasibility §1), and ``mink`` solves the
-same IK about 10x slower than hand-written DLS (0.76 ms per iteration, feasibility §1) for joint limits
-and collision avoidance we do not need. DLS IK is still used, kinematically, to place the arm at reset.
+workspace, to 4 mm above the table and to the arm's reach), gliding at 1.5 m/s, and steps physics in
+chunks of 5 steps (2 ms each) until the fingertips are at rest, the fingers have stopped and a falling
+cylinder has landed (at most 200 steps). **Why a mocap weld** (measured on this machine,
+``benchmarks/mujoco_speed.py``, docs/mujoco.md): a 5 cm move settles in 35 physics steps (4 ms) with
+the weld on the gripper base, while damped least squares IK on MuJoCo's Jacobian (0.11 ms a solve,
+2.3 iterations) driving the Menagerie position actuators needs 318 steps (30 ms) to get within 2 mm,
+and ``mink`` 1.3.0 solves the same IK 12x slower than the hand-written DLS (1.4 ms) for joint limits
+and collision avoidance the tabletop does not need. DLS IK is still used, kinematically, to place the
+arm at a reset.
 
 Camera: a fixed orthographic top camera, 64x64, rendered offscreen (EGL) with only geom group 0 (the
 scene's objects: the robot is hidden, a held cylinder moves to group 1 and is hidden too), without
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import gymnasium as gym
@@ -83,8 +85,6 @@ class PhysicalScene(Scene):
     """
 
     def _refresh(self) -> None:
-        from types import MappingProxyType
-
         self.flags = self.rules.flags(self.state)
         self.flag_map = MappingProxyType(dict(zip(self.rules.goal_names, self.flags)))
 
@@ -322,17 +322,13 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
     def _idle(self) -> bool:
         """Fingers still and no cylinder falling into a box."""
         d = self.data
-        fingers = float(np.abs(d.qvel[self._finger_dofs]).max())
+        fingers = float(np.abs(d.qvel[self._finger_dof_index]).max())
         if fingers > 0.05:
             return False
         if self._releasing is not None and self.scene.state.held is not None:
             v = d.qvel[self.sm.cylinder_dof[self.scene.state.held]:][:3]
             return float(np.abs(v).max()) < 0.01 and not self._touching_pads(self.scene.state.held)
         return True
-
-    @property
-    def _finger_dofs(self) -> NDArray[np.int64]:
-        return self._finger_dof_index
 
     def _contacts(self) -> list[Contact]:
         """What physics says happened, as the twin's contacts: presses, then grab / place / drop."""
