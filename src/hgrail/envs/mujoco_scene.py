@@ -295,8 +295,11 @@ def _add_cameras(world: Any, mujoco: Any, scenario: Scenario) -> None:
     ``perspective``: a 3/4 view of table and robot for people."""
     (x0, x1), (y0, y1) = scenario.workspace["x"], scenario.workspace["y"]
     half = max(x1 - x0, y1 - y0) / 2 + 0.05
-    world.add_camera(name="top", pos=[(x0 + x1) / 2, (y0 + y1) / 2, 1.5], quat=[1, 0, 0, 0],
-                     proj=mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC, fovy=2 * half)
+    # Orthographic: ``proj`` in mujoco 4, the ``orthographic`` flag in 3.x.
+    ortho = ({"proj": mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC} if hasattr(mujoco, "mjtProjection")
+             else {"orthographic": True})
+    world.add_camera(name="top", pos=[(x0 + x1) / 2, (y0 + y1) / 2, 1.5], quat=[1, 0, 0, 0], fovy=2 * half,
+                     **ortho)
     eye, look = np.array([1.05, -0.35, 0.95]), np.array([0.0, 0.40, 0.10])
     forward = (look - eye) / np.linalg.norm(look - eye)
     right = np.cross(forward, [0, 0, 1])
