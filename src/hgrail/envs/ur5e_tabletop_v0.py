@@ -21,9 +21,9 @@ Control: each step moves a mocap target by ``max_move * min(|a|, 1)`` along ``a`
 workspace, to 4 mm above the table and to the arm's reach), gliding at 1.5 m/s, and steps physics in
 chunks of 5 steps (2 ms each) until the fingertips are at rest, the fingers have stopped and a falling
 cylinder has landed (at most 200 steps). **Why a mocap weld** (measured on this machine,
-``benchmarks/mujoco_speed.py``, docs/mujoco.md): a 5 cm move settles in 35 physics steps (4 ms) with
-the weld on the gripper base, while damped least squares IK on MuJoCo's Jacobian (0.11 ms a solve,
-2.3 iterations) driving the Menagerie position actuators needs 318 steps (30 ms) to get within 2 mm,
+``benchmarks/mujoco_speed.py``, docs/mujoco.md): a 5 cm move settles in 35 physics steps (2.6 ms) with
+the weld on the gripper base, while damped least squares IK on MuJoCo's Jacobian (0.09 ms a solve,
+2.3 iterations) driving the Menagerie position actuators needs 318 steps (8.8 ms) to get within 2 mm,
 and ``mink`` 1.3.0 solves the same IK 12x slower than the hand-written DLS (1.4 ms) for joint limits
 and collision avoidance the tabletop does not need. DLS IK is still used, kinematically, to place the
 arm at a reset.
