@@ -121,20 +121,22 @@ def figure(table: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    panels = [("all_discovered", "epochs", "every goal discovered (median; gaps: never)"),
+              ("cpu_s_per_epoch", "CPU s per epoch", "compute per epoch (evaluation included)"),
+              ("peak_rss_mib", "MiB", "peak memory per run"),
+              ("q_rows", "rows", "Sub-Goal Selector Q rows (top goal, state)")]
+    fig, axes = plt.subplots(1, len(panels), figsize=(16, 3.4))
     for depth in sorted({r["depth"] for r in table}):
         rows = [r for r in table if r["depth"] == depth]
-        ns = [r["n"] for r in rows]
-        axes[0].plot(ns, [r["all_discovered"] if r["all_discovered"] is not None else np.nan for r in rows], "o-",
-                     label=f"D={depth}")
-        axes[1].plot(ns, [r["cpu_s_per_epoch"] for r in rows], "o-", label=f"D={depth}")
-        axes[2].plot(ns, [r["peak_rss_mib"] for r in rows], "o-", label=f"D={depth}")
-    axes[0].set(xlabel="goals N", ylabel="epochs", title="every goal discovered (median)")
-    axes[1].set(xlabel="goals N", ylabel="CPU s per epoch", title="compute per epoch")
-    axes[1].axhline(1.0, color="0.6", linewidth=0.8)
-    axes[2].set(xlabel="goals N", ylabel="MiB", title="peak memory per run")
-    for ax in axes:
+        for ax, (key, _, _) in zip(axes, panels):
+            ax.plot([r["n"] for r in rows], [np.nan if r[key] is None else r[key] for r in rows], "o-",
+                    label=f"D={depth}")
+    for ax, (_, ylabel, title) in zip(axes, panels):
+        ax.set(xlabel="goals N", ylabel=ylabel, title=title)
+        ax.title.set_fontsize(9)
         ax.legend(fontsize=8)
+    axes[1].axhline(1.0, color="0.6", linewidth=0.8)
+    axes[3].set_yscale("log")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -149,7 +151,11 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
+    parser.add_argument("--replot", action="store_true", help="only redraw the figure from OUT/scaling.json")
     args = parser.parse_args()
+    if args.replot:
+        figure(json.loads((args.out / "scaling.json").read_text())["table"], args.out / "scaling.png")
+        return 0
     overrides = dict(item.split("=", 1) for item in args.set)
     jobs = [(n, d, s) for n in args.goals for d in args.depths if d < n for s in args.seeds]
     args.out.mkdir(parents=True, exist_ok=True)
