@@ -7,6 +7,7 @@ the ground-truth flags and the events of the step up to date.
 
 from __future__ import annotations
 
+import math
 from types import MappingProxyType
 from typing import Any
 
@@ -27,6 +28,19 @@ def resolve_scenario(scenario: str | Scenario, env: str) -> Scenario:
         raise ScenarioError(f"{loaded.source}: env: scenario is for env {loaded.env!r}, not {env!r}; "
                             f"use the matching environment")
     return loaded
+
+
+def check_action(action: Any) -> tuple[NDArray[np.float64], float]:
+    """The action as a float64 3-vector and its norm; a wrong shape or a non-finite value is a ValueError."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != (3,):
+        raise ValueError(f"action must have shape (3,), got {a.shape}")
+    # Plain floats: on three numbers Python arithmetic is several times faster than numpy calls.
+    ax, ay, az = a.tolist()
+    norm = math.sqrt(ax * ax + ay * ay + az * az)
+    if not math.isfinite(norm):
+        raise ValueError(f"action must be finite, got {action!r}")
+    return a, norm
 
 
 def is_partial_reset(options: dict[str, Any] | None) -> bool:

@@ -12,7 +12,6 @@ reads 0; an absent object reads the sentinel 0); ``[n]`` presence bits; ``[b]`` 
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium as gym
@@ -23,7 +22,7 @@ from numpy.typing import NDArray
 from ..scenarios import Scenario
 from ..scenarios.world import Contact
 from .rendering import TopCamera
-from .scene import Scene, SceneEnvMixin, is_partial_reset, resolve_scenario
+from .scene import Scene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario
 
 __all__ = ["TabletopEnv"]
 
@@ -109,15 +108,9 @@ class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.flo
 
     def step(self, action: NDArray[np.float32]):
         """Move the end effector; touching an object may fire one ground-truth event."""
-        # Plain floats: on three numbers Python arithmetic is several times faster than numpy calls.
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (3,):
-            raise ValueError(f"action must have shape (3,), got {a.shape}")
-        ax, ay, az = a.tolist()
-        norm = math.sqrt(ax * ax + ay * ay + az * az)
-        if not math.isfinite(norm):
-            raise ValueError(f"action must be finite, got {action!r}")
+        a, norm = check_action(action)
         if norm > 1e-12:
+            ax, ay, az = a.tolist()
             # Direction of the action, at speed min(|a|, 1): one step moves at most max_move.
             k = self.max_move * min(norm, 1.0) / norm
             (x0, y0, z0), (x1, y1, z1) = self._bounds

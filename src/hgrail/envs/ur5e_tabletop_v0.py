@@ -60,7 +60,7 @@ from .mujoco_scene import (
     import_mujoco,
     park,
 )
-from .scene import Scene, SceneEnvMixin, is_partial_reset, resolve_scenario
+from .scene import Scene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario
 
 __all__ = ["UR5eTabletopEnv", "PhysicalScene"]
 
@@ -198,12 +198,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
 
     def step(self, action: NDArray[np.float32]):
         """Move the fingertips up to ``max_move`` along the action; physics decides what happens."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (3,):
-            raise ValueError(f"action must have shape (3,), got {a.shape}")
-        norm = math.sqrt(float(a @ a))
-        if not math.isfinite(norm):
-            raise ValueError(f"action must be finite, got {action!r}")
+        a, norm = check_action(action)
         target = self._ee.copy()
         if norm > 1e-12:
             target += a * (self.max_move * min(norm, 1.0) / norm)
