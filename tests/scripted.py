@@ -16,13 +16,24 @@ from typing import Any
 import numpy as np
 
 __all__ = ["TARGET_HEIGHT", "SAFE_HEIGHT", "tabletop_do", "tabletop_move_to", "reach_ball", "reach_steer_to",
-           "flat_events"]
+           "flat_events", "low_actions"]
 
 # Height at which the end effector acts on an object of each kind, safely below the thresholds of
 # SPEC §4.1 (press z <= 0.02, grasp z <= 0.03, release over a box z <= 0.10).
 TARGET_HEIGHT = {"button": 0.01, "cylinder": 0.015, "box": 0.06, "holder": 0.06}
 SAFE_HEIGHT = 0.20  # above every contact height: moving up here never touches anything
 _EPS = 1e-7
+
+
+def low_actions(n: int, seed: int) -> list[np.ndarray]:
+    """Random tabletop actions that keep the arm low, so that contacts (and events) happen."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        a = rng.uniform(-1.0, 1.0, size=3)
+        a[2] = rng.uniform(-1.0, 0.3)
+        out.append(a.astype(np.float32))
+    return out
 
 
 def flat_events(infos: list[dict[str, Any]]) -> list[str]:

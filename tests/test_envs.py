@@ -15,7 +15,7 @@ from hgrail.envs import ENV_IDS
 from hgrail.envs.reach2d_v0 import Reach2DEnv
 from hgrail.envs.tabletop_v0 import TabletopEnv
 from hgrail.scenarios import ScenarioError
-from scripted import reach_ball, tabletop_do
+from scripted import low_actions, reach_ball, tabletop_do
 
 IDS = sorted(env_id for env_id, _entry, _default in ENV_IDS.values())
 
@@ -24,17 +24,6 @@ def random_actions(env: gym.Env, n: int, seed: int) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
     shape = env.action_space.shape
     return [rng.uniform(-1.0, 1.0, size=shape).astype(np.float32) for _ in range(n)]
-
-
-def low_actions(n: int, seed: int) -> list[np.ndarray]:
-    """Random tabletop actions that keep the arm low, so that contacts (and events) happen."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        a = rng.uniform(-1.0, 1.0, size=3)
-        a[2] = rng.uniform(-1.0, 0.3)
-        out.append(a.astype(np.float32))
-    return out
 
 
 def assert_obs_equal(a: dict, b: dict) -> None:

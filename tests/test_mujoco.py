@@ -25,7 +25,7 @@ from hgrail.envs.tabletop_v0 import TabletopEnv  # noqa: E402
 from hgrail.envs.ur5e_tabletop_v0 import UR5eTabletopEnv  # noqa: E402
 from hgrail.scenarios import load_scenario, parse_scenario  # noqa: E402
 from hgrail.scenarios.generate import generate_scenario  # noqa: E402
-from scripted import tabletop_do  # noqa: E402
+from scripted import low_actions, tabletop_do  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -33,16 +33,6 @@ def env() -> UR5eTabletopEnv:
     e = UR5eTabletopEnv()
     yield e
     e.close()
-
-
-def low_actions(n: int, seed: int) -> list[np.ndarray]:
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        a = rng.uniform(-1.0, 1.0, size=3)
-        a[2] = rng.uniform(-1.0, 0.3)
-        out.append(a.astype(np.float32))
-    return out
 
 
 def rollout(env, actions):
