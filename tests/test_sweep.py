@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from hgrail.cli import main
-from hgrail.experiment.backends import LocalBackend, RayBackend
+from hgrail.experiment.backends import LocalBackend, RayBackend, import_ray
 from hgrail.experiment.reproduce import run_tasks
 from hgrail.experiment.sweep import SweepError, load_sweep, parse_sweep, prepare_sweep, sweep_tasks
 
@@ -158,8 +158,10 @@ def test_a_lost_local_worker_is_retried_from_its_checkpoint(local_sweep, tmp_pat
 
 @pytest.mark.slow
 def test_ray_backend_equals_local_and_retries_a_killed_worker(local_sweep, tmp_path):
-    pytest.importorskip("ray")
-    import ray
+    try:  # before any other import of Ray: it sets up the private cluster's environment
+        ray = import_ray()
+    except RuntimeError:
+        pytest.skip("Ray is not installed (the dev extra installs it)")
 
     out = tmp_path / "out"
     cells = prepare_sweep(out, parse_sweep(SWEEP, tmp_path / "s.toml"))

@@ -111,7 +111,7 @@ class RayBackend:
         self.jobs, self.address, self.retries, self.task = max(1, jobs), address, retries, task
 
     def run(self, tasks: list[Task], checkpoint_every: int, on_progress: OnProgress, on_done: OnDone) -> None:
-        ray = import_ray()
+        ray = import_ray(private_cluster=not self.address)
         started = self._init(ray)
         try:
             self._run(ray, tasks, checkpoint_every, on_progress, on_done)
@@ -130,7 +130,6 @@ class RayBackend:
                 raise ExperimentError(f"cannot use the Ray cluster at {self.address} ({first}); "
                                       "check --address, or omit it to start a local cluster") from None
         else:
-            os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a private local cluster needs no token
             ray.init(num_cpus=self.jobs, include_dashboard=False, log_to_driver=False)
         return True
 
@@ -190,8 +189,14 @@ class _RayProgress:
         self.mailbox.put.remote(item)
 
 
-def import_ray() -> Any:
-    """Ray, or a one-line error naming the extra to install."""
+def import_ray(private_cluster: bool = True) -> Any:
+    """Ray, or a one-line error naming the extra to install.
+
+    A private local cluster needs no token authentication; Ray >= 2.61 reads that setting when it is
+    imported, so it is set before the import.
+    """
+    if private_cluster:
+        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     try:
         import ray
     except ImportError:
