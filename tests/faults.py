@@ -21,6 +21,8 @@ def killed_once(config: ExperimentConfig, folder: Path, checkpoint_every: int, p
     if not marker.exists():
         folder.mkdir(parents=True, exist_ok=True)
         run = Run(config)
+        if progress is not None:  # as execute does: the backend learns that the run started
+            progress.put((key, run.progress()))
         while run.epoch < KILL_AT_EPOCH:
             run.step()
         save_checkpoint(folder / "checkpoint.pkl", run)

@@ -17,6 +17,7 @@ from hgrail.cli import main
 from hgrail.experiment.backends import LocalBackend, RayBackend, import_ray
 from hgrail.experiment.reproduce import run_tasks
 from hgrail.experiment.sweep import SweepError, load_sweep, parse_sweep, prepare_sweep, sweep_tasks
+from hgrail.scenarios import load_scenario
 
 SWEEP = """
 scenarios = ["rldm2025-tabletop"]
@@ -82,6 +83,13 @@ def test_no_grid_gives_one_default_cell_and_scenario_paths_are_relative_to_the_f
     (SWEEP.replace('scenarios = ["rldm2025-tabletop"]', 'scenarios = ["nowhere"]'), "scenarios:"),
     (SWEEP.replace('scenarios = ["rldm2025-tabletop"]\n', ""), "scenarios: missing"),
     (SWEEP.replace("epochs = 30", "epochs = "), "not valid TOML"),
+    (SWEEP.replace("[grid]", '[set]\nsystem = "s-gd"\n[grid]'), "system: is set by the top-level keys"),
+    (SWEEP + "seed = [5, 6]\n", "seed: is set by the top-level keys"),
+    (SWEEP.replace("[grid]", '[set]\n"agent.subgoal_selector.tau_max" = 0.3\n[grid]'), "is in both [set] and [grid]"),
+    (SWEEP.replace("[0.6, 0.2]", "[0.6, 0.60]"), "lists a value twice"),
+    (SWEEP.replace("[0.6, 0.2]", "[1, 1.0]"), "are the same runs"),
+    (SWEEP.replace('["rldm2025-tabletop"]', '["rldm2025-tabletop", "rldm2025-tabletop"]'), "lists a value twice"),
+    (SWEEP.replace("seeds = [0]", 'seeds = "0-100000000"'), "more than 100000 seeds"),
 ])
 def test_bad_sweep_files_are_one_line_errors_and_write_nothing(tmp_path, capsys, text, message):
     path = write(tmp_path, text)
@@ -92,6 +100,27 @@ def test_bad_sweep_files_are_one_line_errors_and_write_nothing(tmp_path, capsys,
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and str(path) in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_nested_tables_are_dotted_keys_and_names_cannot_leave_the_folder(tmp_path):
+    nested = SWEEP.replace('[grid]\n"agent.subgoal_selector.tau_max" = [0.6, 0.2]',
+                           "[grid.agent.subgoal_selector]\ntau_max = [0.6, 0.2]")
+    assert parse_sweep(nested, tmp_path / "s.toml") == parse_sweep(SWEEP, tmp_path / "s.toml")
+    text = load_scenario("rldm2025-tabletop").text.replace('name = "rldm2025-tabletop"', 'name = "../../report"')
+    (tmp_path / "odd.toml").write_text(text)
+    sweep = parse_sweep('scenarios = ["odd.toml"]\nsystems = ["hgrail"]\nseeds = [0]\n', tmp_path / "s.toml")
+    (cell,) = prepare_sweep(tmp_path / "out", sweep)
+    assert cell.name == "_.._.._report/default" and (tmp_path / "out" / cell.name / "experiment.json").exists()
+    with pytest.raises(SweepError, match="lists one scenario twice"):
+        parse_sweep('scenarios = ["odd.toml", "./odd.toml"]\nsystems = ["hgrail"]\nseeds = [0]\n',
+                    tmp_path / "s.toml")
+
+
+def test_an_out_that_is_a_file_is_one_line(tmp_path, capsys):
+    (tmp_path / "afile").write_text("keep me")
+    assert main(["sweep", str(write(tmp_path, SWEEP)), "--out", str(tmp_path / "afile")]) == 2
+    assert "not an empty folder" in capsys.readouterr().err
+    assert (tmp_path / "afile").read_text() == "keep me"
 
 
 def test_a_folder_of_another_sweep_is_refused(tmp_path, capsys):
@@ -130,7 +159,7 @@ def test_local_sweep_writes_every_cell_and_a_report_grouped_by_parameter(local_s
         cell_summary = json.loads((local_sweep / cell["cell"] / "report" / "summary.json").read_text())
         for system, row in cell["systems"].items():
             final = cell_summary["systems"][system]["phase_end"][-1]["mean"]
-            assert row["phase_end"][-1] == final and by[value][system] == pytest.approx(final)
+            assert row["phase_end"][-1] == final and by[value][system] == {"mean": pytest.approx(final), "cells": 1}
     assert (local_sweep / "report" / "sweep_competence.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "Effect of agent.subgoal_selector.tau_max" in (local_sweep / "report" / "summary.md").read_text()
 
@@ -150,10 +179,10 @@ def test_a_lost_local_worker_is_retried_from_its_checkpoint(local_sweep, tmp_pat
 
     cells = prepare_sweep(tmp_path / "out", parse_sweep(SWEEP, tmp_path / "s.toml"))
     tasks, labels = sweep_tasks(tmp_path / "out", cells)
-    status = run_tasks(tasks[:2], LocalBackend(2, task=faults.killed_once), 5, labels[:2])
-    assert status == ["resumed", "resumed"]  # each died once after its epoch-10 checkpoint, then resumed
-    done = results(tmp_path / "out")
-    assert done == {k: v for k, v in results(local_sweep).items() if k in done} and len(done) == 2 * len(RESULT_FILES)
+    # One worker for four runs: each death breaks the pool, but only the run that was running is charged.
+    status = run_tasks(tasks, LocalBackend(1, retries=1, task=faults.killed_once), 5, labels)
+    assert status == ["resumed"] * 4  # each died once after its epoch-10 checkpoint, then resumed
+    assert results(tmp_path / "out") == results(local_sweep)
 
 
 @pytest.mark.slow

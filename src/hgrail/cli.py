@@ -67,6 +67,7 @@ def _build_parser() -> argparse.ArgumentParser:
     res.add_argument("out", type=Path, help="the experiment or sweep folder")
     res.add_argument("--jobs", type=int, default=None)
     res.add_argument("--checkpoint-every", type=int, default=50)
+    res.add_argument("--no-report", action="store_true", help="only run; `hgrail report DIR` later")
     _backend_options(res)
     swp = sub.add_parser("sweep", help="scenarios x parameter grid x systems x seeds from a TOML file (docs/sweeps.md)")
     swp.add_argument("file", type=Path, help="the sweep file")
@@ -373,8 +374,8 @@ def _resume(args: argparse.Namespace) -> int:
     from .experiment.sweep import SWEEP_FILE, load_cells
 
     if (args.out / SWEEP_FILE).exists():
-        return _run_cells(args, _backend(args), load_cells(args.out), report=True)
-    return _execute(args, load_plan(args.out), True)
+        return _run_cells(args, _backend(args), load_cells(args.out), report=not args.no_report)
+    return _execute(args, load_plan(args.out), not args.no_report)
 
 
 def _sweep(args: argparse.Namespace) -> int:

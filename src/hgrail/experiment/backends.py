@@ -7,6 +7,7 @@ workers, nor on whether a lost worker was retried: a retried run simply resumes 
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import os
 import queue as queue_mod
@@ -67,10 +68,10 @@ class LocalBackend:
             ours = set(mp.active_children())  # the manager: it must outlive the pools
             while todo:
                 pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx)
-                futures: dict[Future, int] = {
-                    pool.submit(self.task, c, folder, checkpoint_every, progress, key): key
-                    for key, (c, folder) in todo.items()}
                 try:
+                    futures: dict[Future, int] = {
+                        pool.submit(self.task, c, folder, checkpoint_every, progress, key): key
+                        for key, (c, folder) in todo.items()}
                     self._collect(futures, todo, attempts, progress, on_progress, on_done)
                 except BaseException:  # Ctrl-C, SIGTERM, an error: stop the workers now, not at their end
                     for child in set(mp.active_children()) - ours:
@@ -81,21 +82,34 @@ class LocalBackend:
 
     def _collect(self, futures: dict[Future, int], todo: dict[int, Task], attempts: Counter[int], progress: Any,
                  on_progress: OnProgress, on_done: OnDone) -> None:
+        """Report runs as they end, until all ended or the pool broke (a worker died)."""
+        started: set[int] = set()  # runs that reached a worker (their first progress message)
+
+        def seen(key: int, p: dict[str, Any]) -> None:
+            started.add(key)
+            on_progress(key, p)
+
         pending = set(futures)
         while pending:
             done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-            _drain(progress, on_progress)
+            _drain(progress, seen)
+            if any(isinstance(f.exception(), BrokenProcessPool) for f in done):
+                wait(pending)  # every other run of the pool ends now, finished or broken
+                done, pending = done | pending, set()
+                _drain(progress, seen)
+            broken = [futures[f] for f in done if isinstance(f.exception(), BrokenProcessPool)]
             for f in done:
-                key = futures[f]
-                try:
-                    status = f.result()
-                except BrokenProcessPool:  # the task stays in ``todo`` for the next pool
-                    attempts[key] += 1
-                    if attempts[key] > self.retries:
-                        raise _lost(str(todo[key][1]), self.retries) from None
-                    continue
-                del todo[key]
-                on_done(key, status)
+                if futures[f] not in broken:
+                    key = futures[f]
+                    status = f.result()  # a run's own error (a bad checkpoint, say) propagates
+                    del todo[key]
+                    on_done(key, status)
+            # Charge the lost worker to the runs that were running, not to those still queued (all of
+            # them if none had started: the pool itself failed). Charged runs resume from checkpoints.
+            for key in [k for k in broken if k in started] or broken:
+                attempts[key] += 1
+                if attempts[key] > self.retries:
+                    raise _lost(str(todo[key][1]), self.retries)
 
 
 class RayBackend:
@@ -124,13 +138,13 @@ class RayBackend:
             return False
         if self.address:
             try:
-                ray.init(address=self.address, log_to_driver=False)
+                ray.init(address=self.address, log_to_driver=False, logging_level=logging.WARNING)
             except Exception as err:  # Ray raises ConnectionError, ValueError, RuntimeError... by case
                 first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
                 raise ExperimentError(f"cannot use the Ray cluster at {self.address} ({first}); "
                                       "check --address, or omit it to start a local cluster") from None
         else:
-            ray.init(num_cpus=self.jobs, include_dashboard=False, log_to_driver=False)
+            ray.init(num_cpus=self.jobs, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
         return True
 
     def _run(self, ray: Any, tasks: list[Task], checkpoint_every: int, on_progress: OnProgress,
@@ -162,6 +176,9 @@ class RayBackend:
             raise err.cause from None
         except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError):
             raise _lost(str(task[1]), self.retries) from None
+        except ray.exceptions.RayError as err:  # out of memory, a lost object...: the run can be resumed
+            raise ExperimentError(f"run {task[1]} failed on Ray ({type(err).__name__}); its checkpoint is kept: "
+                                  "run the same command again to resume it") from None
 
 
 class _Mailbox:

@@ -125,7 +125,9 @@ def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progr
     folder.mkdir(parents=True, exist_ok=True)
     checkpoint = folder / "checkpoint.pkl"
     run = load_checkpoint(checkpoint, config) if checkpoint.exists() else Run(config)
-    resumed, last_sent = run.epoch > 0, 0.0
+    resumed, last_sent = run.epoch > 0, time.monotonic()
+    if progress is not None:  # at once: the backend learns that this run has started
+        progress.put((key, run.progress()))
     while not run.done:
         run.step()
         if run.epoch % checkpoint_every == 0 and not run.done:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import re
 import tomllib
 from dataclasses import asdict, dataclass
@@ -21,13 +22,15 @@ from typing import Any
 
 from .. import __version__
 from ..config import ConfigError
-from ..scenarios import ScenarioError, load_scenario
+from ..scenarios import ScenarioError, builtin_names, load_scenario
 from .reproduce import ExperimentError, Plan, prepare_folder, run_folder
 
 __all__ = ["Sweep", "Cell", "SweepError", "load_sweep", "parse_sweep", "prepare_sweep", "SWEEP_FILE"]
 
 SWEEP_FILE = "sweep.json"
 _KEYS = {"scenarios", "systems", "seeds", "epochs", "set", "grid"}
+_OWN_KEYS = {"scenario", "system", "seed", "epochs"}  # a run's identity: set by the top-level keys only
+MAX_RUNS = 100_000
 
 
 class SweepError(ExperimentError):
@@ -61,24 +64,29 @@ class Sweep:
         points = list(itertools.product(*(values for _, values in self.grid)))
         out = []
         for scenario in self.scenarios:
-            folder = load_scenario(scenario).name
+            folder = _safe(load_scenario(scenario).name)
             for point in points:
                 params = tuple(zip(keys, point))
                 plan = Plan(scenario, self.systems, self.seeds, self.epochs, self.fixed + params)
-                out.append(Cell(f"{folder}/{_label(params)}", scenario, params, plan))
+                out.append(Cell(f"{folder}/{_safe(point_label(params, ',') or 'default')}", scenario, params, plan))
         return out
 
     def to_json(self) -> str:
         return json.dumps({"hgrail": __version__, **asdict(self)}, indent=2, sort_keys=True)
 
 
-def _label(params: tuple[tuple[str, str], ...]) -> str:
-    """A readable folder name of a grid point: last key component = value, comma-separated."""
-    if not params:
-        return "default"
-    short = [k.rsplit(".", 1)[-1] for k, _ in params]
-    names = short if len(set(short)) == len(short) else [k for k, _ in params]
-    return re.sub(r"[^A-Za-z0-9_.,=+-]", "_", ",".join(f"{n}={v}" for n, (_, v) in zip(names, params)))
+def point_label(params: tuple[tuple[str, str], ...] | dict, sep: str = ", ") -> str:
+    """A grid point as ``tau_max=0.2``: the last key component, or the whole key when two keys end alike."""
+    items = list(params.items()) if isinstance(params, dict) else list(params)
+    short = [k.rsplit(".", 1)[-1] for k, _ in items]
+    names = short if len(set(short)) == len(short) else [k for k, _ in items]
+    return sep.join(f"{n}={v}" for n, (_, v) in zip(names, items))
+
+
+def _safe(name: str) -> str:
+    """One visible folder name: no separators, no leading dot (so never ``..``), never ``report``."""
+    name = re.sub(r"[^A-Za-z0-9_.,=+-]", "_", name)
+    return f"_{name}" if name in ("", "report") or name.startswith(".") else name
 
 
 def _value(v: Any) -> str:
@@ -116,15 +124,28 @@ def parse_sweep(text: str, path: Path) -> Sweep:
         if key not in raw:
             raise fail(key, "missing", f"add `{key} = [...]`")
     scenarios = tuple(_scenario_ref(s, path.parent, fail) for s in _list(raw, "scenarios", str, fail))
+    if len(set(scenarios)) != len(scenarios):
+        raise fail("scenarios", "lists one scenario twice (after resolving paths)", "list each scenario once")
     systems = tuple(_list(raw, "systems", str, fail))
     seeds = _seeds(raw["seeds"], fail)
     epochs = raw.get("epochs", 0)
     if "epochs" in raw and (not isinstance(epochs, int) or isinstance(epochs, bool) or epochs <= 0):
         raise fail("epochs", f"must be a positive integer, got {epochs!r}", "write e.g. `epochs = 300`")
     fixed = tuple((k, _scalar(v, f"set.{k}", fail)) for k, v in _table(raw, "set", fail).items())
-    sweep = Sweep(scenarios, systems, seeds, epochs, fixed, _grid(raw, fail))
+    grid = _grid(raw, fail)
+    _check_keys([k for k, _ in fixed], [k for k, _ in grid], fail)
+    sweep = Sweep(scenarios, systems, seeds, epochs, fixed, grid)
     _check_configs(sweep, fail)
     return sweep
+
+
+def _check_keys(fixed: list[str], grid: list[str], fail) -> None:
+    for key in fixed + grid:
+        if key in _OWN_KEYS:
+            raise fail(key, "is set by the top-level keys", "use scenarios, systems, seeds or epochs instead")
+    both = sorted(set(fixed) & set(grid))
+    if both:
+        raise fail(both[0], "is in both [set] and [grid]", "keep it in one of them")
 
 
 def _grid(raw: dict, fail) -> tuple[tuple[str, tuple[str, ...]], ...]:
@@ -156,6 +177,8 @@ def _seeds(value: Any, fail) -> tuple[int, ...]:
         match = re.fullmatch(r"\s*(\d+)\s*-\s*(\d+)\s*", value)
         if not match or int(match[1]) > int(match[2]):
             raise fail("seeds", f"{value!r} is not a range", 'write e.g. `seeds = "0-9"` or `seeds = [0, 1, 2]`')
+        if int(match[2]) - int(match[1]) >= MAX_RUNS:
+            raise fail("seeds", f"{value!r} gives more than {MAX_RUNS} seeds", "use a smaller range")
         return tuple(range(int(match[1]), int(match[2]) + 1))
     seeds = _list({"seeds": value}, "seeds", int, fail)
     if any(isinstance(s, bool) or s < 0 for s in seeds):
@@ -164,10 +187,17 @@ def _seeds(value: Any, fail) -> tuple[int, ...]:
 
 
 def _table(raw: dict, key: str, fail) -> dict:
+    """A table with its nested tables flattened to dotted keys (``[grid.agent.experts]`` works too)."""
     table = raw.get(key, {})
     if not isinstance(table, dict):
         raise fail(key, "must be a table", f"write it as [{key}] with one dotted key per line")
-    return table
+    flat: dict = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            flat.update({f"{k}.{kk}": vv for kk, vv in _table({k: v}, k, fail).items()})
+        else:
+            flat[k] = v
+    return flat
 
 
 def _scalar(v: Any, where: str, fail) -> str:
@@ -179,9 +209,7 @@ def _scalar(v: Any, where: str, fail) -> str:
 
 def _scenario_ref(name: str, base: Path, fail) -> str:
     """A built-in name as is; a path made absolute (relative to the sweep file), so runs find it anywhere."""
-    ref = name
-    if name.endswith(".toml") and not Path(name).is_absolute():
-        ref = str((base / name).resolve())
+    ref = name if name in builtin_names() else str((base / name).resolve())
     try:
         load_scenario(ref)
     except ScenarioError as err:
@@ -190,37 +218,50 @@ def _scenario_ref(name: str, base: Path, fail) -> str:
 
 
 def _check_configs(sweep: Sweep, fail) -> None:
-    """Build every run's config once, so that a bad system or parameter fails before anything runs."""
-    names: dict[str, str] = {}
+    """Build every run's config once, so that a bad system or parameter fails before anything runs,
+    and so that no two runs share a folder or compute the same thing."""
+    n_runs = len(sweep.scenarios) * len(sweep.systems) * len(sweep.seeds) * math.prod(len(v) for _, v in sweep.grid)
+    if n_runs > MAX_RUNS:
+        raise fail("seeds", f"the sweep has {n_runs} runs, more than {MAX_RUNS}", "split it into several sweeps")
+    folders: dict[str, str] = {}
+    configs: dict[str, str] = {}
     for cell in sweep.cells():
-        other = names.setdefault(cell.name, cell.scenario)
+        other = folders.setdefault(cell.name, cell.scenario)
         if other != cell.scenario:
-            raise fail("scenarios", f"{other} and {cell.scenario} have the same name",
+            raise fail("scenarios", f"{other} and {cell.scenario} give the same folder name {cell.name!r}",
                        "rename one (its `name` key) so that their folders differ")
         try:
-            cell.plan.configs()
+            runs = cell.plan.configs()
         except ConfigError as err:
             message = str(err).removeprefix("--set ")
             raise fail("systems" if message.startswith("unknown system") else "parameter", message) from None
+        same = configs.setdefault(json.dumps([c.to_json() for c in runs]), cell.name)
+        if same != cell.name:
+            raise fail("grid", f"cells {same} and {cell.name} are the same runs", "list each value once")
 
 
 def prepare_sweep(out: Path, sweep: Sweep) -> list[Cell]:
     """Create ``out`` or check it holds this very sweep; prepare every cell folder; return the cells."""
     marker = out / SWEEP_FILE
-    if marker.exists():
-        try:
-            same = json.loads(marker.read_text()) == json.loads(sweep.to_json())
-        except (OSError, ValueError):
-            same = False
-        if not same:
-            raise ExperimentError(f"{out} holds another sweep ({marker} differs); choose another --out")
-    elif out.exists() and any(out.iterdir()):
-        raise ExperimentError(f"{out} is not empty and is not an hgrail sweep; choose another --out")
-    cells = sweep.cells()
-    for cell in cells:  # also proves the folder writable before any run starts
-        prepare_folder(out / cell.name, cell.plan)
-    if not marker.exists():
-        marker.write_text(sweep.to_json() + "\n")
+    try:
+        if marker.exists():
+            try:
+                same = json.loads(marker.read_text()) == json.loads(sweep.to_json())
+            except ValueError:
+                same = False
+            if not same:
+                raise ExperimentError(f"{out} holds another sweep ({marker} differs); choose another --out")
+        elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise ExperimentError(f"{out} is not an empty folder nor an hgrail sweep; choose another --out")
+        out.mkdir(parents=True, exist_ok=True)
+        if not marker.exists():  # first, so that a re-run after a failure below recognises the folder
+            marker.write_text(sweep.to_json() + "\n")
+        cells = sweep.cells()
+        for cell in cells:  # also proves the folder writable before any run starts
+            prepare_folder(out / cell.name, cell.plan)
+    except OSError as err:
+        raise ExperimentError(f"cannot write the sweep to {out} ({err.strerror}: {err.filename}); "
+                              "choose another --out") from None
     return cells
 
 
@@ -240,7 +281,7 @@ def sweep_tasks(out: Path, cells: list[Cell]) -> tuple[list, list[str]]:
     """Every run of every cell as (config, folder) tasks, with a display label each."""
     tasks, labels = [], []
     for cell in cells:
-        point = ",".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in cell.params)
+        point = point_label(cell.params, ",")
         for config in cell.plan.configs():
             tasks.append((config, run_folder(out / cell.name, config)))
             labels.append(f"{point} {config.system} seed {config.seed}".strip())

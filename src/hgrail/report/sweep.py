@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..experiment.sweep import Cell, load_cells
+from ..experiment.sweep import Cell, load_cells, point_label
 from .build import _table, build_report, write_report
 from .figures import plt
 
@@ -66,18 +66,21 @@ def _cell_summaries(folder: Path, cells: list[Cell]) -> tuple[list[dict], list[s
         s = json.loads((folder / cell.name / "report" / "summary.json").read_text())
         done.append({"cell": cell.name, "scenario": s["scenario"], "params": dict(cell.params),
                      "epochs": s["epochs"], "changes": s["changes"], "threshold": s["threshold"],
+                     "unfinished": s["unfinished"],
                      "systems": {k: cell_row(v, s["goals"]) for k, v in s["systems"].items()}})
     return done, missing
 
 
 def _by_parameter(cells: list[dict]) -> dict:
-    """For each grid key and value: each system's mean final competence over the cells with that value."""
-    out: dict[str, dict[str, dict[str, float]]] = {}
+    """For each grid key and value: each system's final competence, the mean over the cells with that
+    value (each cell the mean of its finished seeds), and how many cells that is."""
+    out: dict[str, dict[str, dict[str, list]]] = {}
     for cell in cells:
         for key, value in cell["params"].items():
             for system, row in cell["systems"].items():
                 out.setdefault(key, {}).setdefault(value, {}).setdefault(system, []).append(row["phase_end"][-1])
-    return {k: {v: {s: _mean(x) for s, x in by_s.items()} for v, by_s in by_v.items()} for k, by_v in out.items()}
+    return {k: {v: {s: {"mean": _mean(x), "cells": len(x)} for s, x in by_s.items()} for v, by_s in by_v.items()}
+            for k, by_v in out.items()}
 
 
 def _fmt(v: float | None, digits: int = 2) -> str:
@@ -90,6 +93,9 @@ def sweep_markdown(summary: dict) -> str:
            f"{len(summary['cells'])} cells with finished runs; per-cell reports in each cell's report/ folder.", ""]
     if summary["missing"]:
         out += [f"Cells without a finished run yet: {', '.join(summary['missing'])}", ""]
+    partial = [f"{c['cell']} ({', '.join(c['unfinished'])})" for c in summary["cells"] if c["unfinished"]]
+    if partial:
+        out += [f"Unfinished runs, not included: {'; '.join(partial)}", ""]
     for scenario in dict.fromkeys(c["scenario"] for c in summary["cells"]):
         cells = [c for c in summary["cells"] if c["scenario"] == scenario]
         n_phases = len(next(iter(cells[0]["systems"].values()))["phase_end"])
@@ -98,7 +104,7 @@ def sweep_markdown(summary: dict) -> str:
                   f"reached {cells[0]['threshold']}", "recovered", "all goals found (median epoch)", "s per run"]
         rows = []
         for c in cells:
-            params = ", ".join(f"{k}={v}" for k, v in c["params"].items()) or "default"
+            params = point_label(c["params"]) or "default"
             for system, r in c["systems"].items():
                 n = r["n"]
                 rows.append([params, system, str(n), *(_fmt(v) for v in r["phase_end"]), f"{r['reached']}/{n}",
@@ -107,8 +113,9 @@ def sweep_markdown(summary: dict) -> str:
         out += _table(header, rows) + [""]
     for key, by_value in summary["by_parameter"].items():
         systems = list(dict.fromkeys(s for v in by_value.values() for s in v))
-        out += [f"## Effect of {key} (final competence, mean over the other parameters and scenarios)", ""]
-        out += _table([key, *systems], [[v, *(_fmt(by_s.get(s)) for s in systems)] for v, by_s in by_value.items()])
+        out += [f"## Effect of {key} (final competence: mean over the cells with that value, n cells)", ""]
+        out += _table([key, *systems], [[v, *(f"{_fmt(by_s[s]['mean'])} (n={by_s[s]['cells']})" if s in by_s else "-"
+                                              for s in systems)] for v, by_s in by_value.items()])
         out += [""]
     return "\n".join(out)
 
@@ -126,7 +133,7 @@ def sweep_figure(summary: dict) -> Figure:
             for k, c in enumerate(cells):
                 if system in c["systems"]:
                     r = c["systems"][system]
-                    label = ", ".join(f"{p.rsplit('.', 1)[-1]}={v}" for p, v in c["params"].items()) or "default"
+                    label = point_label(c["params"]) or "default"
                     ax.plot(r["eval_epochs"], r["curve"], color=f"C{k}", label=label, linewidth=1.2)
             for change in cells[0]["changes"]:
                 ax.axvline(change, color="0.4", linestyle="--", linewidth=1)
