@@ -119,7 +119,7 @@ def test_nested_tables_are_dotted_keys_and_names_cannot_leave_the_folder(tmp_pat
 def test_an_out_that_is_a_file_is_one_line(tmp_path, capsys):
     (tmp_path / "afile").write_text("keep me")
     assert main(["sweep", str(write(tmp_path, SWEEP)), "--out", str(tmp_path / "afile")]) == 2
-    assert "not an empty folder" in capsys.readouterr().err
+    assert "is not empty (or not a folder)" in capsys.readouterr().err
     assert (tmp_path / "afile").read_text() == "keep me"
 
 

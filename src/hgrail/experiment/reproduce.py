@@ -31,7 +31,8 @@ from .storage import write_run
 if TYPE_CHECKING:  # backends imports this module
     from .backends import Backend, Task
 
-__all__ = ["Plan", "ExperimentError", "prepare_folder", "run_plan", "run_tasks", "run_folder", "execute"]
+__all__ = ["Plan", "ExperimentError", "claim_folder", "prepare_folder", "run_plan", "run_tasks", "run_folder",
+           "execute"]
 
 PLAN_FILE = "experiment.json"
 
@@ -69,29 +70,35 @@ def run_folder(out: Path, config: ExperimentConfig) -> Path:
     return out / "runs" / config.system / f"seed_{config.seed}"
 
 
-def prepare_folder(out: Path, plan: Plan) -> None:
-    """Create ``out`` or check that it holds this very experiment; fail early if it is not writable."""
-    plan_file = out / PLAN_FILE
-    if plan_file.exists():
-        try:
-            stored = json.loads(plan_file.read_text())
-        except (OSError, ValueError):
-            raise ExperimentError(f"{plan_file}: unreadable; it is not an hgrail experiment folder, "
-                                  "choose another --out") from None
-        if stored != json.loads(plan.to_json()):
-            raise ExperimentError(f"{out} holds another experiment ({plan_file} differs); "
-                                  "choose another --out, or `hgrail resume {out}` to continue that one")
-    elif out.exists() and any(out.iterdir()):
-        raise ExperimentError(f"{out} is not empty and is not an hgrail experiment; choose another --out")
+def claim_folder(out: Path, marker: str, text: str, what: str) -> None:
+    """Create ``out`` with its ``marker`` file holding ``text``, or check that it holds that very text;
+    fail early, in one line, if the folder is someone else's or not writable."""
+    path = out / marker
     try:
+        if path.exists():
+            try:
+                same = json.loads(path.read_text()) == json.loads(text)
+            except ValueError:
+                same = False
+            if not same:
+                raise ExperimentError(f"{out} holds another {what} ({path} differs); choose another --out, "
+                                      f"or `hgrail resume {out}` to continue that one")
+        elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise ExperimentError(f"{out} is not empty (or not a folder) and is not an hgrail {what}; "
+                                  "choose another --out")
         out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
+        probe = out / ".write-test"  # a folder kept from an earlier run may have become read-only
         probe.write_text("")
         probe.unlink()
+        if not path.exists():
+            path.write_text(text + "\n")
     except OSError as err:
         raise ExperimentError(f"cannot write to {out} ({err.strerror}); choose another --out") from None
-    if not plan_file.exists():
-        plan_file.write_text(plan.to_json() + "\n")
+
+
+def prepare_folder(out: Path, plan: Plan) -> None:
+    """Create the experiment folder ``out`` or check that it holds this very experiment."""
+    claim_folder(out, PLAN_FILE, plan.to_json(), "experiment")
 
 
 def load_plan(out: Path) -> Plan:

@@ -23,7 +23,7 @@ from typing import Any
 from .. import __version__
 from ..config import ConfigError
 from ..scenarios import ScenarioError, builtin_names, load_scenario
-from .reproduce import ExperimentError, Plan, prepare_folder, run_folder
+from .reproduce import ExperimentError, Plan, claim_folder, prepare_folder, run_folder
 
 __all__ = ["Sweep", "Cell", "SweepError", "load_sweep", "parse_sweep", "prepare_sweep", "SWEEP_FILE"]
 
@@ -242,26 +242,10 @@ def _check_configs(sweep: Sweep, fail) -> None:
 
 def prepare_sweep(out: Path, sweep: Sweep) -> list[Cell]:
     """Create ``out`` or check it holds this very sweep; prepare every cell folder; return the cells."""
-    marker = out / SWEEP_FILE
-    try:
-        if marker.exists():
-            try:
-                same = json.loads(marker.read_text()) == json.loads(sweep.to_json())
-            except ValueError:
-                same = False
-            if not same:
-                raise ExperimentError(f"{out} holds another sweep ({marker} differs); choose another --out")
-        elif out.exists() and (not out.is_dir() or any(out.iterdir())):
-            raise ExperimentError(f"{out} is not an empty folder nor an hgrail sweep; choose another --out")
-        out.mkdir(parents=True, exist_ok=True)
-        if not marker.exists():  # first, so that a re-run after a failure below recognises the folder
-            marker.write_text(sweep.to_json() + "\n")
-        cells = sweep.cells()
-        for cell in cells:  # also proves the folder writable before any run starts
-            prepare_folder(out / cell.name, cell.plan)
-    except OSError as err:
-        raise ExperimentError(f"cannot write the sweep to {out} ({err.strerror}: {err.filename}); "
-                              "choose another --out") from None
+    claim_folder(out, SWEEP_FILE, sweep.to_json(), "sweep")  # first: a re-run after a failure below knows it
+    cells = sweep.cells()
+    for cell in cells:
+        prepare_folder(out / cell.name, cell.plan)
     return cells
 
 
