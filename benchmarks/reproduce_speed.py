@@ -3,19 +3,39 @@
 Usage: python benchmarks/reproduce_speed.py [--out DIR] [--jobs 2] [--seeds 0-9] [--epochs N]
 
 Runs ``hgrail reproduce`` (hgrail, s-gd, rnd-gd x seeds x epochs on rldm2025-tabletop) into a fresh
-folder and prints the wall time of the runs and of the report, and the mean time per run by system.
+folder and prints the wall time of the runs and of the report, the mean time per run by system, the CPU time
+the workers used, and the share of CPU time the hypervisor stole from this machine meanwhile (``steal`` in
+/proc/stat). On a shared VM the steal share explains most of the spread between repeated measurements.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import tempfile
 import time
 from pathlib import Path
 
 from hgrail.cli import main as hgrail
+
+
+def cpu_counters() -> list[int] | None:
+    """The machine-wide CPU time counters of /proc/stat (None where there is no /proc, e.g. macOS)."""
+    try:
+        return [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except (OSError, ValueError):
+        return None
+
+
+def steal_share(before: list[int] | None, after: list[int] | None) -> str:
+    """The share of CPU time stolen by the hypervisor between two readings (field 8 of the cpu line)."""
+    if before is None or after is None:
+        return "n/a"
+    delta = [b - a for a, b in zip(before, after)]
+    total = sum(delta[:8])  # user nice system idle iowait irq softirq steal (guest time is inside user)
+    return f"{100 * delta[7] / total:.0f}%" if total else "n/a"
 
 
 def main() -> None:
@@ -31,9 +51,10 @@ def main() -> None:
     argv = ["reproduce", "--out", str(out), "--jobs", args.jobs, "--seeds", args.seeds, "--no-report"]
     if args.epochs:
         argv += ["--epochs", args.epochs]
-    t0 = time.perf_counter()
+    counters, t0 = cpu_counters(), time.perf_counter()
     code = hgrail(argv)
     t_runs = time.perf_counter() - t0
+    stolen, children = steal_share(counters, cpu_counters()), os.times()
     code = code or hgrail(["report", str(out)])
     t_all = time.perf_counter() - t0
     per_system: dict[str, list[float]] = {}
@@ -44,6 +65,9 @@ def main() -> None:
           f"(target <= 10 min); exit code {code}")
     for system, times in sorted(per_system.items()):
         print(f"  {system:<8} {sum(times) / len(times):6.1f} s per run (in a worker)")
+    cpu = children.children_user + children.children_system
+    print(f"  workers' CPU time {cpu / 60:.1f} min ({cpu / max(t_runs, 1e-9):.2f} cores busy on average); "
+          f"CPU time stolen by the hypervisor during the runs: {stolen}")
     print(f"experiment folder: {out}")
 
 

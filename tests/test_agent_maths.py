@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hgrail.agent.competence import Competence, CompetenceConfig, competence_improvement
-from hgrail.agent.experts import ExpertConfig, UtilityModel, WorldModel, candidate_actions, novelty
+from hgrail.agent.experts import ExpertConfig, TrialMemory, UtilityModel, WorldModel, candidate_actions, novelty
 from hgrail.agent.goal_discovery import GoalDiscoveryConfig, GoalRepresentation, changed_mask, detect
 from hgrail.agent.goal_matching import GoalMatchingConfig, flags, is_achieved, mismatch, same_goal
 from hgrail.agent.goal_selector import GoalSelector, GoalSelectorConfig
@@ -588,6 +588,21 @@ def test_novelty_by_hand():
     expected = [(math.sqrt(5.0) + 0.0) / 2, (20.0 ** 0.25 + 1.0) / 2]
     np.testing.assert_allclose(novelty(predicted, visited), expected, rtol=1e-9, atol=1e-7)
     assert novelty(np.zeros((1, 3)), np.zeros((4, 3))).tolist() == [0.0]
+
+
+def test_trial_memory_keeps_the_last_states_bit_for_bit():
+    rng = np.random.default_rng(19)
+    states, predicted = rng.normal(size=(12, 5)), rng.normal(size=(30, 5))
+    memory = TrialMemory(8, 5)
+    for n, x in enumerate(states, start=1):
+        memory.add(x)
+        kept = states[max(0, n - 8):n]  # the ring's row order differs; the sums must not
+        np.testing.assert_allclose(memory.novelty(predicted), novelty(predicted, kept), rtol=1e-12)
+    # Before the ring wraps, rows are in order: exactly the same bits as the plain function.
+    fresh = TrialMemory(8, 5)
+    for x in states[:5]:
+        fresh.add(x)
+    assert fresh.novelty(predicted).tobytes() == novelty(predicted, states[:5]).tobytes()
 
 
 def test_candidate_actions_shapes_and_bounds():

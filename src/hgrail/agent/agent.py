@@ -21,7 +21,7 @@ from ..config import AgentConfig
 from ..seeding import Rngs
 from . import goal_matching
 from .competence import Competence
-from .experts import CandidatePool, UtilityModel, WorldModel, brownian, novelty
+from .experts import CandidatePool, TrialMemory, UtilityModel, WorldModel, brownian
 from .goal_discovery import GoalRepresentation, GoalRepresentationMap, detect
 from .goal_selector import GoalSelector
 from .motivation_selector import COMPETENCE, DISCOVERY, MotivationSelector
@@ -175,22 +175,25 @@ class HGrailAgent:
         """One attempt at ``subgoal`` (None: novelty exploration) within top goal ``top``'s epoch."""
         cfg = self.config.experts
         start = self.flags
-        visited = np.empty((cfg.novelty_memory, self.n_obs))
+        visited = TrialMemory(cfg.novelty_memory, self.n_obs)  # read only while learning
         trace: list[NDArray[np.float64]] = [self.x]
+        # in_control stays False in an exploration trial (no sub-goal, no utility).
         in_control, had_control, control_steps, stalled, prev_u = False, False, 0, 0, -np.inf
         move, hold = self.low * 0, 0
-        for step in range(self.config.max_trial_steps):
-            visited[step % cfg.novelty_memory] = self.x
+        for _ in range(self.config.max_trial_steps):
+            if self.learning:
+                visited.add(self.x)
             # 1. Act: the expert's best candidate, or the most novel one (Brownian when frozen).
             candidates = self.candidates.draw(self.rngs.expert)
             predicted = self.world_model.predict(self.x, candidates)
-            u = self.utilities[subgoal](predicted) if subgoal is not None else np.zeros(len(candidates))
-            best = int(np.argmax(u))
-            in_control = bool(u[best] >= cfg.certainty_threshold)
+            if subgoal is not None:
+                u = self.utilities[subgoal](predicted)
+                best = int(u.argmax())
+                in_control = bool(u[best] >= cfg.certainty_threshold)
             if in_control:
                 action = candidates[best]
             elif self.learning:
-                action = candidates[int(np.argmax(novelty(predicted, visited[: min(step + 1, cfg.novelty_memory)])))]
+                action = candidates[int(visited.novelty(predicted).argmax())]
             else:
                 move, hold = brownian(move, hold, self.low, self.high, self.rngs.expert)
                 action = move

@@ -17,7 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ExpertConfig", "WorldModel", "UtilityModel", "CandidatePool", "candidate_actions", "novelty", "brownian"]
+__all__ = [
+    "ExpertConfig", "WorldModel", "UtilityModel", "CandidatePool", "TrialMemory", "candidate_actions", "novelty",
+    "brownian",
+]
 
 Array = NDArray[np.float64]
 
@@ -87,11 +90,38 @@ class CandidatePool:
         return self._pool[self._next - 1]
 
 
-def novelty(predicted: Array, visited: Array) -> Array:
-    """Mean of distance^0.5 from each predicted perception (rows) to the visited ones."""
-    d2 = np.einsum("ij,ij->i", predicted, predicted)[:, None] + np.einsum("ij,ij->i", visited, visited)
-    d2 -= 2.0 * predicted @ visited.T
+def novelty(predicted: Array, visited: Array, visited_sq: Array | None = None) -> Array:
+    """Mean of distance^0.5 from each predicted perception (rows) to the visited ones.
+
+    ``visited_sq`` (the visited rows' squared norms) may be passed in when the caller keeps them.
+    """
+    if visited_sq is None:
+        visited_sq = np.einsum("ij,ij->i", visited, visited)
+    d2 = np.einsum("ij,ij->i", predicted, predicted)[:, None] + visited_sq
+    d2 -= (2.0 * predicted) @ visited.T  # doubling is exact: the same bits as 2 * (P @ V.T), fewer flops
     return np.sqrt(np.sqrt(np.maximum(d2, 0.0, out=d2), out=d2), out=d2).sum(axis=1) / visited.shape[0]
+
+
+class TrialMemory:
+    """The last ``size`` states of a trial, for novelty search, with their squared norms kept as they come."""
+
+    def __init__(self, size: int, n_obs: int) -> None:
+        self._x = np.empty((size, n_obs))
+        self._sq = np.empty(size)
+        self._n = 0
+
+    def add(self, x: Array) -> None:
+        """Remember ``x`` (the oldest state goes once ``size`` are kept)."""
+        i = self._n % len(self._sq)
+        row = self._x[i : i + 1]
+        row[0] = x
+        self._sq[i] = np.einsum("ij,ij->i", row, row)[0]  # the same reduction as a whole-array einsum
+        self._n += 1
+
+    def novelty(self, predicted: Array) -> Array:
+        """:func:`novelty` of ``predicted`` against the kept states."""
+        n = min(self._n, len(self._sq))
+        return novelty(predicted, self._x[:n], self._sq[:n])
 
 
 def brownian(previous: Array, steps_left: int, low: Array, high: Array,
@@ -160,8 +190,14 @@ class UtilityModel:
         """U_g for each row of ``x``."""
         if not self.trained:
             return np.zeros(len(x))
-        z = np.tanh(x @ self.w1 + self.b1) @ self.w2 + self.b2
-        return 1.0 / (1.0 + np.exp(-z))
+        h = x @ self.w1
+        h += self.b1
+        z = np.tanh(h, out=h) @ self.w2
+        z += self.b2
+        # The sigmoid 1 / (1 + exp(-z)), in place: called at every step, so allocations count.
+        np.exp(np.negative(z, out=z), out=z)
+        z += 1.0
+        return np.divide(1.0, z, out=z)
 
     def add(self, states: Array, labels: Array) -> None:
         """Store labelled perceptions (a ring buffer)."""
