@@ -596,13 +596,11 @@ def test_trial_memory_keeps_the_last_states_bit_for_bit():
     memory = TrialMemory(8, 5)
     for n, x in enumerate(states, start=1):
         memory.add(x)
-        kept = states[max(0, n - 8):n]  # the ring's row order differs; the sums must not
-        np.testing.assert_allclose(memory.novelty(predicted), novelty(predicted, kept), rtol=1e-12)
-    # Before the ring wraps, rows are in order: exactly the same bits as the plain function.
-    fresh = TrialMemory(8, 5)
-    for x in states[:5]:
-        fresh.add(x)
-    assert fresh.novelty(predicted).tobytes() == novelty(predicted, states[:5]).tobytes()
+        expected = novelty(predicted, states[max(0, n - 8):n])
+        if n <= 8:  # rows in order: exactly the plain function's bits
+            assert memory.novelty(predicted).tobytes() == expected.tobytes()
+        else:  # wrapped: the ring's row order differs, the value does not
+            np.testing.assert_allclose(memory.novelty(predicted), expected, rtol=1e-12)
 
 
 def test_candidate_actions_shapes_and_bounds():
