@@ -43,6 +43,8 @@ class AgentConfig:
     """discovered (from camera frames) or given (preloaded from the scenario, as the ICDL-2022 code does)."""
     world_model: str = "learned"
     """learned (online, from every transition) or exact (the env's own forward model, where it has one)."""
+    skills: str = "learned"
+    """learned utility models, or oracle (scripted from the env's geometry: the diagnostic upper bound)."""
     goal_discovery: GoalDiscoveryConfig = field(default_factory=GoalDiscoveryConfig)
     goal_matching: GoalMatchingConfig = field(default_factory=GoalMatchingConfig)
     competence: CompetenceConfig = field(default_factory=CompetenceConfig)
@@ -54,8 +56,10 @@ class AgentConfig:
     def __post_init__(self) -> None:
         if self.max_trial_steps < 1 or self.max_trials_per_epoch < 1:
             raise ConfigError("max_trial_steps and max_trials_per_epoch must be >= 1")
-        if self.goals not in ("discovered", "given") or self.world_model not in ("learned", "exact"):
-            raise ConfigError("agent.goals must be discovered|given and agent.world_model learned|exact")
+        if self.goals not in ("discovered", "given") or self.world_model not in ("learned", "exact") \
+                or self.skills not in ("learned", "oracle"):
+            raise ConfigError("agent.goals must be discovered|given, agent.world_model learned|exact and "
+                              "agent.skills learned|oracle")
 
 
 SYSTEMS: dict[str, dict[str, Any]] = {
@@ -69,6 +73,8 @@ SYSTEMS: dict[str, dict[str, Any]] = {
     # the authors' ICDL-2022 code: goals preloaded, no Motivation or State Selector, the exact forward model
     "icdl2022": {"use_motivation_selector": False, "use_state_selector": False, "goals": "given",
                  "world_model": "exact"},
+    # diagnostic upper bound, never a baseline: skills scripted from the env's geometry (reads ground truth)
+    "hgrail-oracle-skills": {"skills": "oracle", "world_model": "exact"},
 }
 
 

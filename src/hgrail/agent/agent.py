@@ -11,6 +11,7 @@ The agent sees only observations and actions (``perception``, ``image``): never 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Protocol
 
 import gymnasium as gym
@@ -90,10 +91,13 @@ class HGrailAgent:
         One generator per component.
     world_model
         A forward model to use instead of the learned one (e.g. an env's exact model).
+    skills
+        Makes the utility model of a new goal instead of a learned one (the diagnostic oracle).
     """
 
     def __init__(self, config: AgentConfig, observation_space: gym.spaces.Dict, action_space: gym.spaces.Box,
-                 rngs: Rngs, world_model: ForwardModel | None = None) -> None:
+                 rngs: Rngs, world_model: ForwardModel | None = None,
+                 skills: Callable[[int], UtilityModel] | None = None) -> None:
         self.config = config
         self.rngs = rngs
         self.n_obs = int(observation_space["perception"].shape[0])
@@ -106,9 +110,11 @@ class HGrailAgent:
         self.subgoal_selector = SubGoalSelector(config.subgoal_selector)
         self.state_selector = StateSelector()
         self.world_model: ForwardModel = world_model or WorldModel(
-            self.n_obs, self.low.size, config.experts.world_model_ridge, config.experts.world_model_refit)
+            self.n_obs, self.low.size, config.experts.world_model_ridge, config.experts.world_model_refit,
+            config.experts.world_model_interactions)
         self.candidates = CandidatePool(config.experts.n_candidates, self.low, self.high)
         self.utilities: list[UtilityModel] = []
+        self._skills = skills
         self.learning = True
         self.steps = 0
         self.epoch = 0
@@ -177,8 +183,11 @@ class HGrailAgent:
         start = self.flags
         visited = TrialMemory(cfg.novelty_memory, self.n_obs)  # read only while learning
         trace: list[NDArray[np.float64]] = [self.x]
-        # in_control stays False in an exploration trial (no sub-goal, no utility).
-        in_control, had_control, control_steps, stalled, prev_u = False, False, 0, 0, -np.inf
+        utility = self.utilities[subgoal] if subgoal is not None else None
+        trusted = utility is not None and utility.trusted  # the trace-count gate (SPEC §5.7)
+        # in_control stays False in an exploration trial (no sub-goal, no utility) or before the gate.
+        in_control, control_steps, stalled, anti_trace = False, 0, 0, False
+        u_prev = -np.inf  # U_g of the perception before the step, while in control
         move, hold = self.low * 0, 0
         for _ in range(self.config.max_trial_steps):
             if self.learning:
@@ -186,10 +195,12 @@ class HGrailAgent:
             # 1. Act: the expert's best candidate, or the most novel one (Brownian when frozen).
             candidates = self.candidates.draw(self.rngs.expert)
             predicted = self.world_model.predict(self.x, candidates)
-            if subgoal is not None:
-                u = self.utilities[subgoal](predicted)
+            if trusted:
+                u = utility(predicted)
                 best = int(u.argmax())
-                in_control = bool(u[best] >= cfg.certainty_threshold)
+                was_in_control, in_control = in_control, bool(u[best] >= cfg.certainty_threshold)
+                if in_control and not was_in_control:
+                    u_prev = float(utility(self.x[None])[0])
             if in_control:
                 action = candidates[best]
             elif self.learning:
@@ -207,33 +218,42 @@ class HGrailAgent:
             trace.append(self.x)
             if self.flags != start:
                 break
-            # 3. Anti-trace: in control and the utility stopped growing.
+            # 3. Anti-trace: in control for more than a few steps, and the perception reached did not
+            # raise U_g (judged on what happened, not on the world model's prediction).
             control_steps = control_steps + 1 if in_control else 0
-            had_control |= in_control
-            stalled = stalled + 1 if control_steps > cfg.anti_trace_steps and u[best] <= prev_u else 0
+            if in_control:
+                u_now = float(utility(self.x[None])[0])
+                stalled = stalled + 1 if control_steps > cfg.anti_trace_steps and u_now <= u_prev else 0
+                u_prev = u_now
+            else:
+                stalled = 0
             if stalled >= cfg.anti_trace_patience:
+                anti_trace = True
                 break
-            prev_u = u[best] if in_control else -np.inf
         reached = subgoal is not None and bool(self.flags >> subgoal & 1)
         attempt = (1.0 if in_control else 0.5) if reached else 0.0
         if self.learning:
-            self._learn(start, subgoal, top, attempt, trace, had_control or in_control)
+            self._learn(start, subgoal, top, attempt, trace, anti_trace)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
 
     # ============================================================================================
     def _learn(self, start: int, subgoal: int | None, top: int | None, attempt: float,
-               trace: list[NDArray[np.float64]], had_control: bool) -> None:
+               trace: list[NDArray[np.float64]], anti_trace: bool) -> None:
         """Update the experts, competence, the Sub-Goal and Goal Selectors, and the archive."""
         cfg = self.config.experts
-        recent = np.array(trace[-cfg.trace_length:])
-        labels = 1.0 - np.arange(len(recent))[::-1] / cfg.trace_length
         newly = self.flags & ~start
-        for g in range(len(self.grm)):
-            if newly >> g & 1:
-                self.utilities[g].add(recent, labels)
-                self.utilities[g].train(self.rngs.expert)
-        if subgoal is not None and attempt == 0.0 and had_control:
-            self.utilities[subgoal].add(recent, np.zeros(len(recent)))
+        if newly:
+            # A success trace: the states *before* the success (the last one already shows the goal's
+            # effect), labelled 1 - k / trace_length, k steps before it (SPEC §5.7).
+            before = np.array(trace[-cfg.trace_length - 1:-1])
+            labels = 1.0 - np.arange(len(before))[::-1] / cfg.trace_length
+            for g in range(len(self.grm)):
+                if newly >> g & 1:
+                    self.utilities[g].add_trace(before, labels)
+                    self.utilities[g].train(self.rngs.expert)
+        if anti_trace and start in self.competence.reached_from[subgoal]:
+            # An anti-trace: the perception where U_g stopped growing, from a start where g is reachable.
+            self.utilities[subgoal].add(trace[-1][None], np.zeros(1))
             self.utilities[subgoal].train(self.rngs.expert)
         if subgoal is not None:
             credited = [(subgoal, attempt)]
@@ -278,5 +298,6 @@ class HGrailAgent:
         self.competence.add_goal()
         self.goal_selector.add_goal()
         self.subgoal_selector.add_goal()
-        self.utilities.append(UtilityModel(self.n_obs, self.config.experts, self.rngs.init))
+        self.utilities.append(self._skills(goal) if self._skills else
+                              UtilityModel(self.n_obs, self.config.experts, self.rngs.init))
         self._discoveries.append(Discovery(goal, self.epoch, self.steps))

@@ -5,7 +5,9 @@ model** U_g (a small MLP, perception -> [0, 1]) scores predicted perceptions by 
 g. At each step the expert samples ``n_candidates`` actions and takes the best; it is *in control*
 when the best U_g reaches ``certainty_threshold``, otherwise it explores by novelty (the candidate whose
 predicted perception is farthest from the trial's states, mean distance^0.5). An anti-trace (in control
-for more than 2 steps and U_g did not increase) ends the trial as a failure.
+for more than 2 steps and U_g of the perception reached did not increase) ends the trial as a failure.
+U_g is trusted only once it holds ``min_traces`` success traces (the authors scale a map's certainty by
+0.05 while it holds <= 3 traces, which keeps it below the 0.1 threshold).
 
 All maths is plain numpy: tiny MLPs are 4-7x faster per call in numpy than in torch on this machine.
 """
@@ -33,6 +35,8 @@ class ExpertConfig:
     """Candidate actions evaluated per step."""
     certainty_threshold: float = 0.1
     """Smallest best U_g for the expert to be in control."""
+    min_traces: int = 4
+    """Success traces U_g must hold before the expert may take control (authors: certainty x 0.05 while <= 3)."""
     trace_length: int = 15
     """Steps before a success that get a label, 1 - k / trace_length."""
     novelty_memory: int = 200
@@ -53,23 +57,27 @@ class ExpertConfig:
     """Ridge term of the linear world model."""
     world_model_refit: int = 64
     """Transitions between refits of the world model."""
+    world_model_interactions: bool = False
+    """SPEC §5.9 (off in hgrail-authors): action x perception product features in the world model."""
 
     def __post_init__(self) -> None:
         if self.n_candidates < 1 or not 0 < self.certainty_threshold < 1 or self.trace_length < 1 \
-                or self.anti_trace_patience < 1:
+                or self.anti_trace_patience < 1 or self.min_traces < 1:
             raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1, "
-                             "anti_trace_patience >= 1")
+                             "anti_trace_patience >= 1, min_traces >= 1")
         if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1:
             raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1")
 
 
 def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator) -> Array:
-    """``n`` random actions: uniform in the box for one dimension; with several, full-speed
-    directions uniform on the unit sphere (our choice: the paper's moves have a fixed length)."""
+    """``n`` random actions: uniform in the box for one dimension; with several, a direction uniform on
+    the unit sphere times a speed uniform in (0, 1] (the paper's experts control "the direction of
+    movement, the height of the arm, and its speed", SPEC §5.7)."""
     if low.size == 1:
         return rng.uniform(low[0], high[0], (n, 1))
     actions = rng.standard_normal((n, low.size))
-    actions /= np.sqrt(np.einsum("ij,ij->i", actions, actions))[:, None] + 1e-12
+    speed = 1.0 - rng.random(n)  # (0, 1]: never a null move
+    actions *= (speed / (np.sqrt(np.einsum("ij,ij->i", actions, actions)) + 1e-12))[:, None]
     return actions
 
 
@@ -133,28 +141,35 @@ def brownian(previous: Array, steps_left: int, low: Array, high: Array,
 
 
 class WorldModel:
-    """Linear model of the perception change, ``x' - x = W [x, a, 1]``, fitted by ridge regression.
+    """Model of the perception change, ``x' - x = W f(x, a)``, fitted by ridge regression.
 
-    The kinematic part of a perception (object minus end effector) changes linearly with a full-speed
-    action, so a linear model learns it from a few hundred transitions; it is refitted from running
-    normal equations every ``refit`` transitions.
+    ``f(x, a) = [x, a, 1]`` (linear) or, with ``interactions``, ``[x, a, 1, a (x) x]``: the products of
+    every action component with every perception component let the effect of an action depend on the
+    state (a held cylinder moves with the arm and reads 0; an absent object reads its sentinel), which a
+    linear model averages into a wrong prediction for every goal. The kinematic part of a perception
+    (object minus end effector) is then exact within a context. Refitted from running normal equations
+    every ``refit`` transitions.
     """
 
-    def __init__(self, n_obs: int, n_act: int, ridge: float, refit: int) -> None:
-        n = n_obs + n_act + 1
+    def __init__(self, n_obs: int, n_act: int, ridge: float, refit: int, interactions: bool = False) -> None:
+        n = n_obs + n_act + 1 + (n_act * n_obs if interactions else 0)
         self._xtx = np.eye(n) * ridge
         self._xty = np.zeros((n, n_obs))
         self.weights = np.zeros((n, n_obs))
         # Transitions wait here and enter the normal equations as one matrix product per refit.
         self._features = np.ones((refit, n))
         self._deltas = np.zeros((refit, n_obs))
-        self._n_obs, self._pending = n_obs, 0
+        self._n_obs, self._n_act, self._pending = n_obs, n_act, 0
+        self.interactions = interactions
 
     def learn(self, x: Array, a: Array, x_next: Array) -> None:
         """Add one transition."""
-        i, n_obs = self._pending, self._n_obs
-        self._features[i, :n_obs] = x
-        self._features[i, n_obs:-1] = a
+        i, n_obs, n_act = self._pending, self._n_obs, self._n_act
+        f = self._features[i]
+        f[:n_obs] = x
+        f[n_obs:n_obs + n_act] = a
+        if self.interactions:
+            f[n_obs + n_act + 1:] = np.outer(a, x).ravel()
         self._deltas[i] = x_next - x
         self._pending += 1
         if self._pending == len(self._features):
@@ -166,10 +181,12 @@ class WorldModel:
 
     def predict(self, x: Array, actions: Array) -> Array:
         """Predicted next perceptions, one row per candidate action."""
-        w = self.weights
-        n_obs = x.size
-        base = x + x @ w[:n_obs] + w[-1]
-        return base + actions @ w[n_obs:-1]
+        w, n_obs, n_act = self.weights, self._n_obs, self._n_act
+        base = x + x @ w[:n_obs] + w[n_obs + n_act]
+        gain = w[n_obs:n_obs + n_act]  # how each action component moves each perception component
+        if self.interactions:
+            gain = gain + np.einsum("i,kij->kj", x, w[n_obs + n_act + 1:].reshape(n_act, n_obs, n_obs))
+        return base + actions @ gain
 
 
 class UtilityModel:
@@ -185,6 +202,12 @@ class UtilityModel:
         self._y = np.zeros(config.buffer_size)
         self._n = 0
         self.trained = False
+        self.n_traces = 0  #: success traces stored
+
+    @property
+    def trusted(self) -> bool:
+        """Whether U_g holds enough success traces to take control (``min_traces``)."""
+        return self.n_traces >= self.config.min_traces
 
     def __call__(self, x: Array) -> Array:
         """U_g for each row of ``x``."""
@@ -198,6 +221,11 @@ class UtilityModel:
         np.exp(np.negative(z, out=z), out=z)
         z += 1.0
         return np.divide(1.0, z, out=z)
+
+    def add_trace(self, states: Array, labels: Array) -> None:
+        """Store the states of a success trace with their decaying labels."""
+        self.add(states, labels)
+        self.n_traces += 1
 
     def add(self, states: Array, labels: Array) -> None:
         """Store labelled perceptions (a ring buffer)."""

@@ -123,6 +123,20 @@ class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.flo
 
 
 
+    def predict_perception(self, actions: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The env's exact kinematic model: the next perception for each candidate action, from now.
+
+        Object states (bits, held, placed) are predicted unchanged; for ``agent.world_model = "exact"``
+        and the diagnostic ``hgrail-oracle-skills`` system only.
+        """
+        a = np.asarray(actions, dtype=np.float64).reshape(-1, 3)
+        norm = np.sqrt(np.einsum("ij,ij->i", a, a))
+        k = self.max_move * np.minimum(norm, 1.0) / np.maximum(norm, 1e-12)
+        ee = np.clip(np.asarray(self.ee) + k[:, None] * a, self._low, self._high)
+        rel = (self._obj_pos[None] - ee[:, None]) * self._scale[None]
+        return np.concatenate((rel.reshape(len(a), -1), np.broadcast_to(self._tail, (len(a), self._tail.size))),
+                              axis=1)
+
     def get_state(self) -> dict[str, Any]:
         """Exact snapshot: end effector, scene, phase and the env's random generator."""
         return {"ee": list(self.ee), "scene": self.scene.get_state(),

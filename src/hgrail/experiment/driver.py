@@ -30,6 +30,7 @@ from ..scenarios import Scenario, load_scenario
 from ..seeding import make_rngs
 from .given import EnvForwardModel, given_goals
 from .ground_truth import GroundTruthRecorder
+from .oracle import OracleSkills
 
 __all__ = ["RunResult", "Run", "run_experiment", "scaled_phase_starts"]
 
@@ -63,12 +64,15 @@ class Run:
         agent_seed, eval_seed = np.random.SeedSequence(config.seed).spawn(2)
         rngs = make_rngs(agent_seed)
         self.env = self._make_env()
+        self.result = RunResult()
+        skills = None
+        if config.agent.skills == "oracle":  # the diagnostic upper bound: reads ground truth by design
+            skills = OracleSkills(self.env.unwrapped, self.scenario, self.result.goal_map).make
         self.agent = HGrailAgent(config.agent, self.env.observation_space, self.env.action_space, rngs,
-                                 world_model=self._exact_model())
+                                 world_model=self._exact_model(), skills=skills)
         self.env.reset(seed=rngs.env)
         self.eval_rngs = make_rngs(eval_seed)
         self.eval_candidates = CandidatePool(config.agent.experts.n_candidates, self.agent.low, self.agent.high)
-        self.result = RunResult()
         self.phase = -1
         self.epoch = 0  #: the next epoch to run
         if config.agent.goals == "given":

@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["bootstrap_band", "mann_whitney_u", "first_at_least", "median_iqr"]
+__all__ = ["bootstrap_band", "mann_whitney_u", "first_at_least", "median_iqr", "forgetting"]
 
 
 def bootstrap_band(scores: ArrayLike, rng: np.random.Generator, n_boot: int = 2000,
@@ -88,3 +88,29 @@ def median_iqr(values: ArrayLike) -> tuple[float, float, float]:
         return math.nan, math.nan, math.nan
     q1, med, q3 = np.quantile(v, [0.25, 0.5, 0.75])
     return float(med), float(q1), float(q3)
+
+
+def forgetting(rows: list[dict], mastered: float = 0.9, lost: float = 0.5) -> list[tuple[str, int, int]]:
+    """Goals forgotten in a world that did not change: ``(goal, phase, epoch)`` for every goal whose
+    test score reached ``mastered`` and later fell below ``lost`` at two consecutive evaluations of the
+    same phase (``epoch``: the second of them). ``rows`` are evaluation rows (epoch, phase, goal, score).
+
+    Examples
+    --------
+    >>> rows = [{"epoch": e, "phase": 0, "goal": "G1", "score": s} for e, s in enumerate([1, 0.2, 0.1, 1])]
+    >>> forgetting(rows)
+    [('G1', 0, 2)]
+    """
+    out = []
+    series: dict[tuple[str, int], list[tuple[int, float]]] = {}
+    for r in sorted(rows, key=lambda r: r["epoch"]):
+        series.setdefault((r["goal"], r["phase"]), []).append((r["epoch"], r["score"]))
+    for (goal, phase), points in series.items():
+        seen_mastery, low_run = False, 0
+        for epoch, score in points:
+            low_run = low_run + 1 if seen_mastery and score < lost else 0
+            seen_mastery |= score >= mastered
+            if low_run == 2:
+                out.append((goal, phase, epoch))
+                break
+    return out

@@ -1,0 +1,121 @@
+"""What the agent learns, measured: scenarios x seeds for one system and a set of overrides.
+
+Prints, per scenario, the share of goal x phase pairs whose test score reaches 0.8 before the phase ends,
+the mean competence at the last evaluation of each phase, the forgetting count (a goal that scored
+>= 0.9 and then < 0.5 at two consecutive evaluations of the same phase), and per goal the seeds reaching
+0.8 in each phase. Nothing is written to disk; runs go to a ``spawn`` pool of ``--jobs`` processes.
+
+    python benchmarks/learning.py --scenarios rldm2025-tabletop --seeds 10-13
+    python benchmarks/learning.py --scenarios my.toml --seeds 10-12 --set agent.experts.min_traces=2
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import time
+
+import numpy as np
+
+from hgrail.config import ExperimentConfig, apply_overrides, system_config
+from hgrail.experiment.driver import run_experiment, scaled_phase_starts
+from hgrail.report.metrics import forgetting
+from hgrail.scenarios import load_scenario
+
+THRESHOLD = 0.8
+
+
+def parse_seeds(text: str) -> list[int]:
+    if "-" in text:
+        a, b = text.split("-")
+        return list(range(int(a), int(b) + 1))
+    return [int(s) for s in text.split(",")]
+
+
+def one_run(job: tuple[str, str, int, int, tuple[tuple[str, str], ...]]) -> dict:
+    scenario, system, seed, epochs, overrides = job
+    agent = apply_overrides(system_config(system), dict(overrides))
+    config = ExperimentConfig(scenario=scenario, system=system, seed=seed, epochs=epochs, agent=agent)
+    t0 = time.process_time()
+    result = run_experiment(config)
+    return {"scenario": scenario, "seed": seed, "evaluation": result.evaluation, "events": result.events,
+            "cpu": time.process_time() - t0}
+
+
+def summarise(scenario: str, epochs: int, runs: list[dict]) -> None:
+    sc = load_scenario(scenario)
+    epochs = epochs or sc.epochs
+    starts = scaled_phase_starts(sc, epochs) + [epochs + 1]
+    pairs = reached = 0
+    per_goal: dict[tuple[str, int], int] = {}
+    ends: list[list[float]] = [[] for _ in sc.phases]
+    recover: list[float] = []
+    lost = 0
+    for run in runs:
+        ev = run["evaluation"]
+        lost += len(forgetting(ev))
+        for p in range(len(sc.phases)):
+            rows = [r for r in ev if starts[p] <= r["epoch"] < starts[p + 1]]
+            if not rows:
+                continue
+            last = max(r["epoch"] for r in rows)
+            ends[p].append(float(np.mean([r["score"] for r in rows if r["epoch"] == last])))
+            for goal in {r["goal"] for r in rows}:
+                ok = any(r["score"] >= THRESHOLD for r in rows if r["goal"] == goal)
+                pairs += 1
+                reached += ok
+                per_goal[(goal, p)] = per_goal.get((goal, p), 0) + ok
+            if p > 0:
+                means = {}
+                for r in rows:
+                    means.setdefault(r["epoch"], []).append(r["score"])
+                hit = [e for e in sorted(means) if np.mean(means[e]) >= THRESHOLD]
+                recover.append(hit[0] - starts[p] if hit else np.nan)
+    n = len(runs)
+    cpu = np.mean([r["cpu"] for r in runs])
+    print(f"\n{scenario}: {n} seeds, {epochs} epochs, {cpu:.1f} CPU s per run")
+    print(f"  goal x phase pairs reaching {THRESHOLD}: {reached}/{pairs} ({reached / max(pairs, 1):.0%})")
+    print("  mean at the end of each phase: " + ", ".join(
+        f"phase {p}: {np.mean(v):.2f} (seeds {', '.join(f'{x:.2f}' for x in v)})" for p, v in enumerate(ends) if v))
+    if recover:
+        rec = [r for r in recover if np.isfinite(r)]
+        print(f"  back to {THRESHOLD} after a change: {len(rec)}/{len(recover)}"
+              + (f", median {np.median(rec):.0f} epochs" if rec else ""))
+    print(f"  forgetting (>= 0.9, then < 0.5 twice in the same phase): {lost} in {n} runs")
+    line = "  seeds reaching 0.8: " + " ".join(f"{g}@{p}:{k}" for (g, p), k in sorted(per_goal.items(),
+                                                                                    key=lambda t: (t[0][1], t[0][0])))
+    print(line)
+    disc: dict[str, list[int]] = {}
+    for run in runs:
+        seen: dict[str, int] = {}
+        for e in run["events"]:
+            if e["kind"] == "discovery" and e["ground_truth"]:
+                seen.setdefault(e["ground_truth"], e["epoch"])
+        for g in (goal.name for goal in sc.goals):
+            disc.setdefault(g, []).append(seen.get(g, -1))
+    print("  discovery epochs: " + "; ".join(f"{g} " + ",".join("-" if e < 0 else str(e) for e in v)
+                                             for g, v in disc.items()))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenarios", nargs="+", default=["rldm2025-tabletop"])
+    parser.add_argument("--system", default="hgrail")
+    parser.add_argument("--seeds", default="10-13")
+    parser.add_argument("--epochs", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="agent override without the 'agent.' prefix, e.g. experts.min_traces=2")
+    args = parser.parse_args()
+    overrides = tuple(tuple(kv.removeprefix("agent.").split("=", 1)) for kv in args.set)
+    jobs = [(sc, args.system, seed, args.epochs, overrides) for sc in args.scenarios for seed in parse_seeds(args.seeds)]
+    t0 = time.perf_counter()
+    with mp.get_context("spawn").Pool(args.jobs) as pool:
+        results = pool.map(one_run, jobs, chunksize=1)
+    print(f"{args.system} {' '.join(args.set)}: {len(jobs)} runs in {time.perf_counter() - t0:.0f} s")
+    for sc in args.scenarios:
+        summarise(sc, args.epochs, [r for r in results if r["scenario"] == sc])
+
+
+if __name__ == "__main__":
+    main()
