@@ -542,6 +542,27 @@ def test_world_model_learns_linear_system():
         np.testing.assert_allclose(wm.predict(x, actions), x + actions @ a_matrix.T, atol=1e-3)
 
 
+def test_world_model_interactions_learn_a_state_dependent_effect():
+    """A held object reads 0 and stops moving with the arm: the effect of an action depends on a bit of
+    the perception. The product features learn it exactly; a linear model cannot."""
+    rng = np.random.default_rng(19)
+    models = {flag: WorldModel(2, 1, ridge=1e-6, refit=32, interactions=flag) for flag in (False, True)}
+
+    def step(x, a):  # slot 0 moves with -a unless bit 1 (held) is set
+        return np.array([x[0] - a[0] * (1.0 - x[1]), x[1]])
+
+    for _ in range(320):
+        x, a = np.array([rng.normal(), float(rng.integers(0, 2))]), rng.uniform(-1, 1, 1)
+        for wm in models.values():
+            wm.learn(x, a, step(x, a))
+    actions = np.array([[-1.0], [0.5]])
+    for held in (0.0, 1.0):
+        x = np.array([0.3, held])
+        want = np.array([step(x, a) for a in actions])
+        np.testing.assert_allclose(models[True].predict(x, actions), want, atol=1e-4)
+        assert np.abs(models[False].predict(x, actions) - want).max() > 0.2
+
+
 def test_world_model_refits_only_every_refit_transitions():
     rng = np.random.default_rng(15)
     wm = WorldModel(2, 1, ridge=1e-3, refit=10)
@@ -607,7 +628,9 @@ def test_candidate_actions_shapes_and_bounds():
     rng = np.random.default_rng(18)
     three = candidate_actions(200, -np.ones(3), np.ones(3), rng)
     assert three.shape == (200, 3)
-    np.testing.assert_allclose(np.linalg.norm(three, axis=1), 1.0, atol=1e-9)
+    speed = np.linalg.norm(three, axis=1)  # a direction and a speed in (0, 1] (SPEC §5.7)
+    assert speed.min() > 0 and speed.max() <= 1 + 1e-12
+    assert speed.min() < 0.1 and speed.max() > 0.9
     one = candidate_actions(500, np.array([-1.0]), np.array([1.0]), rng)
     assert one.shape == (500, 1)
     assert one.min() >= -1.0 and one.max() <= 1.0

@@ -18,9 +18,10 @@ from .agent.goal_discovery import GoalDiscoveryConfig
 from .agent.goal_matching import GoalMatchingConfig
 from .agent.goal_selector import GoalSelectorConfig
 from .agent.motivation_selector import MotivationSelectorConfig
+from .agent.state_selector import StateSelectorConfig
 from .agent.subgoal_selector import SubGoalSelectorConfig
 
-__all__ = ["AgentConfig", "ExperimentConfig", "SYSTEMS", "system_config", "apply_overrides", "ConfigError"]
+__all__ = ["AgentConfig", "ExperimentConfig", "AUTHORS", "SYSTEMS", "system_config", "apply_overrides", "ConfigError"]
 
 
 class ConfigError(ValueError):
@@ -51,6 +52,7 @@ class AgentConfig:
     motivation_selector: MotivationSelectorConfig = field(default_factory=MotivationSelectorConfig)
     goal_selector: GoalSelectorConfig = field(default_factory=GoalSelectorConfig)
     subgoal_selector: SubGoalSelectorConfig = field(default_factory=SubGoalSelectorConfig)
+    state_selector: StateSelectorConfig = field(default_factory=StateSelectorConfig)
     experts: ExpertConfig = field(default_factory=ExpertConfig)
 
     def __post_init__(self) -> None:
@@ -62,8 +64,23 @@ class AgentConfig:
                               "agent.skills learned|oracle")
 
 
+# The mechanisms of SPEC §5.9 (beyond the authors' code) at the values that switch them off: the
+# exact rules of §5.1-5.8. Every other system shares the defaults, so the baselines get every mechanism.
+AUTHORS: dict[str, Any] = {
+    "experts.world_model_interactions": False,
+    "experts.label_success_state": False,
+    "experts.anti_trace_patience": 1,
+    "experts.train_batches": 16,
+    "subgoal_selector.learn_all_top_goals": False,
+    "subgoal_selector.replay": 0,
+    "subgoal_selector.tau_max": 0.6,
+    "competence.credit_exploration": False,
+    "state_selector.depth_weight": 0.0,
+}
+
 SYSTEMS: dict[str, dict[str, Any]] = {
     "hgrail": {},
+    "hgrail-authors": AUTHORS,
     "s-gd": {"use_state_selector": False},
     "rnd-gd": {"use_motivation_selector": False, "use_state_selector": False},
     # ablations beyond the paper

@@ -108,7 +108,7 @@ class HGrailAgent:
         self.motivation_selector = MotivationSelector(config.motivation_selector)
         self.goal_selector = GoalSelector(config.goal_selector)
         self.subgoal_selector = SubGoalSelector(config.subgoal_selector)
-        self.state_selector = StateSelector()
+        self.state_selector = StateSelector(config.state_selector)
         self.world_model: ForwardModel = world_model or WorldModel(
             self.n_obs, self.low.size, config.experts.world_model_ridge, config.experts.world_model_refit,
             config.experts.world_model_interactions)
@@ -247,6 +247,8 @@ class HGrailAgent:
             # effect), labelled 1 - k / trace_length, k steps before it (SPEC §5.7).
             before = np.array(trace[-cfg.trace_length - 1:-1])
             labels = 1.0 - np.arange(len(before))[::-1] / cfg.trace_length
+            if cfg.label_success_state:
+                before, labels = np.vstack((before, trace[-1])), np.append(labels, 1.0)
             for g in range(len(self.grm)):
                 if newly >> g & 1:
                     self.utilities[g].add_trace(before, labels)
@@ -255,21 +257,23 @@ class HGrailAgent:
             # An anti-trace: the perception where U_g stopped growing, from a start where g is reachable.
             self.utilities[subgoal].add(trace[-1][None], np.zeros(1))
             self.utilities[subgoal].train(self.rngs.expert)
-        if subgoal is not None:
-            credited = [(subgoal, attempt)]
-        elif self.config.competence.credit_exploration:  # proposal: a goal met while exploring counts 0.5
-            credited = [(g, 0.5) for g in range(len(self.grm)) if newly >> g & 1]
-        else:
-            credited = []
+        credited = [(subgoal, attempt)] if subgoal is not None else []
+        if self.config.competence.credit_exploration:  # SPEC §5.9: a goal met while not its own expert's 0.5
+            credited += [(g, 0.5) for g in range(len(self.grm)) if newly >> g & 1 and g != subgoal]
         for goal, outcome in credited:
             if not self.competence.update(goal, start, outcome):
                 continue  # never reached from here: no competence, no Q-update (SPEC §5.3, §5.6)
-            tops = [top if top is not None else goal]
+            own = top if top is not None else goal
+            tops = [own]
             if self.config.subgoal_selector.learn_all_top_goals:
                 tops = [t for t in range(len(self.grm)) if not start >> t & 1]
             for t in tops:
                 self.subgoal_selector.update(t, start, goal, outcome, self.flags)
+            if self.config.subgoal_selector.replay:
+                self.subgoal_selector.remember(own, start, goal, outcome, self.flags)
             self.goal_selector.update(goal, self.competence.improvement(goal))
+        if self.config.subgoal_selector.replay:
+            self.subgoal_selector.replay(self.rngs.subgoal)
         self.state_selector.add(self.flags)
 
     def _observe(self, obs: dict[str, NDArray], reset: bool = False) -> None:

@@ -22,7 +22,8 @@ class CompetenceConfig:
     window: int = 20
     """Outcomes kept per goal (2 * PT, PT = 10)."""
     credit_exploration: bool = False
-    """Proposal (off by default): a known goal reached in a novelty-exploration trial counts as a 0.5 attempt."""
+    """SPEC §5.9: a known goal reached other than by its own expert (in a novelty-exploration trial, or
+    while another sub-goal was pursued) counts as a 0.5 attempt of it (hindsight)."""
 
     def __post_init__(self) -> None:
         if self.window < 2:

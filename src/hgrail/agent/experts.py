@@ -39,6 +39,8 @@ class ExpertConfig:
     """Success traces U_g must hold before the expert may take control (authors: certainty x 0.05 while <= 3)."""
     trace_length: int = 15
     """Steps before a success that get a label, 1 - k / trace_length."""
+    label_success_state: bool = False
+    """SPEC §5.9 (off in hgrail-authors): the post-success perception also gets label 1."""
     novelty_memory: int = 200
     """States of the trial kept for novelty search."""
     anti_trace_steps: int = 2

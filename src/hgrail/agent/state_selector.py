@@ -12,24 +12,44 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["StateSelector", "state_weights"]
+__all__ = ["StateSelectorConfig", "StateSelector", "state_weights"]
 
 
-def state_weights(n_disc: list[int], n_chosen: list[int]) -> np.ndarray:
-    """Unnormalised weights ``(n_disc + 1) / sqrt(1 + n_chosen)``.
+@dataclass(frozen=True)
+class StateSelectorConfig:
+    """State Selector weights."""
+
+    depth_weight: float = 0.0
+    """SPEC §5.9: weights grow as ``(1 + goals true in s) ** depth_weight``, so discovery starts from the
+    deepest states reached, where the goals that need many others are found (0: SPEC §5.8)."""
+
+    def __post_init__(self) -> None:
+        if self.depth_weight < 0:
+            raise ValueError(f"state_selector.depth_weight must be >= 0, got {self.depth_weight}")
+
+
+def state_weights(n_disc: list[int], n_chosen: list[int], depth: list[int] | None = None,
+                  depth_weight: float = 0.0) -> np.ndarray:
+    """Unnormalised weights ``(n_disc + 1) (1 + depth) ** depth_weight / sqrt(1 + n_chosen)``.
 
     Examples
     --------
     >>> state_weights([0, 3], [0, 3]).tolist()
     [1.0, 2.0]
+    >>> state_weights([0, 0], [0, 0], depth=[0, 3], depth_weight=1.0).tolist()
+    [1.0, 4.0]
     """
-    return (np.asarray(n_disc, float) + 1.0) / np.sqrt(1.0 + np.asarray(n_chosen, float))
+    w = (np.asarray(n_disc, float) + 1.0) / np.sqrt(1.0 + np.asarray(n_chosen, float))
+    if depth_weight:
+        w *= (1.0 + np.asarray(depth, float)) ** depth_weight
+    return w
 
 
 @dataclass
 class StateSelector:
     """Archive of reached goal-flag states (bitmasks) with their statistics."""
 
+    config: StateSelectorConfig = field(default_factory=StateSelectorConfig)
     states: list[int] = field(default_factory=lambda: [0])
     n_disc: list[int] = field(default_factory=lambda: [0])
     n_chosen: list[int] = field(default_factory=lambda: [0])
@@ -43,7 +63,7 @@ class StateSelector:
 
     def select(self, rng: np.random.Generator) -> int:
         """A start state for a discovery epoch."""
-        w = state_weights(self.n_disc, self.n_chosen)
+        w = state_weights(self.n_disc, self.n_chosen, [s.bit_count() for s in self.states], self.config.depth_weight)
         i = int(min(np.searchsorted(np.cumsum(w), rng.random() * w.sum(), side="right"), len(w) - 1))
         self.n_chosen[i] += 1
         return self.states[i]

@@ -39,11 +39,17 @@ class SubGoalSelectorConfig:
     tau_fixed: float = 0.1
     """Temperature of the fixed-temperature ablation."""
     learn_all_top_goals: bool = False
-    """Proposal (off by default): every top goal's Q-learner learns from every counted trial (off-policy)."""
+    """SPEC §5.9: every top goal's Q-learner learns from every counted trial (off-policy)."""
+    replay: int = 0
+    """SPEC §5.9: counted sub-goal transitions replayed (Dyna-style) after each trial; 0: none."""
+    replay_memory: int = 500
+    """Most recent counted transitions kept for replay."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in ("modulated", "fixed", "flat"):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
+        if self.replay < 0 or self.replay_memory < 1:
+            raise ValueError("subgoal_selector: replay >= 0 and replay_memory >= 1")
         if not 0 < self.tau_min <= self.tau_max or self.tau_fixed <= 0:
             raise ValueError("subgoal_selector: need 0 < tau_min <= tau_max and tau_fixed > 0")
 
@@ -76,6 +82,8 @@ class SubGoalSelector:
     config: SubGoalSelectorConfig = field(default_factory=SubGoalSelectorConfig)
     n_goals: int = 0
     q: dict[tuple[int, int], NDArray[np.float64]] = field(default_factory=dict)
+    memory: list[tuple[int, int, int, float, int]] = field(default_factory=list)
+    """Recent counted transitions ``(top, state, subgoal, attempt, next_state)`` for replay."""
 
     def add_goal(self) -> None:
         """Every table grows by one action, valued 0."""
@@ -112,6 +120,24 @@ class SubGoalSelector:
         next_max = 0.0 if done or not nxt else float(self.row(top, next_state)[nxt].max())
         row = self.row(top, state)
         row[subgoal] = q_update(row[subgoal], reward, next_max, self.config.alpha, self.config.gamma)
+
+
+    def remember(self, top: int, state: int, subgoal: int, attempt: float, next_state: int) -> None:
+        """Keep a counted transition for replay (the oldest goes beyond ``replay_memory``)."""
+        self.memory.append((top, state, subgoal, attempt, next_state))
+        del self.memory[: max(0, len(self.memory) - self.config.replay_memory)]
+
+    def replay(self, rng: np.random.Generator) -> None:
+        """Replay ``replay`` remembered transitions: for every top goal not achieved in the transition's
+        start state with ``learn_all_top_goals``, else for its own top goal. Values then travel back
+        along a chain of sub-goals in a few trials instead of one step per visit (Dyna-Q, Sutton 1990)."""
+        if not self.memory:
+            return
+        for i in rng.integers(0, len(self.memory), self.config.replay):
+            top, state, subgoal, attempt, next_state = self.memory[i]
+            tops = available(state, self.n_goals) if self.config.learn_all_top_goals else [top]
+            for t in tops:
+                self.update(t, state, subgoal, attempt, next_state)
 
 
 def greedy_chain(selector: SubGoalSelector, top: int, max_len: int = 8) -> list[int]:

@@ -1,0 +1,73 @@
+"""The experts' rules of SPEC §5.7, as the authors' code has them, tested through the agent's trial loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hgrail.agent.agent import HGrailAgent
+from hgrail.config import apply_overrides, system_config
+from hgrail.envs import make_env
+from hgrail.experiment.given import given_goals
+from hgrail.experiment.ground_truth import GroundTruthRecorder
+from hgrail.seeding import make_rngs
+
+
+def _agent(**overrides):
+    env = GroundTruthRecorder(make_env("rldm2025-tabletop").unwrapped)
+    config = apply_overrides(system_config("hgrail-authors"), overrides)
+    rngs = make_rngs(3)
+    agent = HGrailAgent(config, env.observation_space, env.action_space, rngs)
+    env.reset(seed=rngs.env)
+    agent.preload_goals(given_goals(env, env.unwrapped.scenario, config.goal_discovery))
+    agent._observe(env.reset()[0], reset=True)
+    return agent, env
+
+
+def _constant_utility(agent, goal, traces, value=0.5):
+    """Give goal ``goal`` a utility that is ``value`` everywhere, backed by ``traces`` success traces."""
+    u = agent.utilities[goal]
+    u.trained, u.n_traces = True, traces
+    u.__class__ = type("Constant", (type(u),), {"__call__": lambda self, x: np.full(len(x), value)})
+    return u
+
+
+@pytest.mark.parametrize("traces, in_control", [(3, False), (4, True)])
+def test_control_needs_min_traces(traces, in_control):
+    agent, env = _agent(**{"experts.min_traces": 4})
+    _constant_utility(agent, 2, traces)  # G3: blue button, unreachable from the reset (needs G1)
+    record = agent.run_trial(env, 2, 2)
+    if in_control:
+        # A flat utility never grows: the anti-trace ends the trial after anti_trace_steps + 1 steps.
+        assert record.steps == agent.config.experts.anti_trace_steps + 1
+    else:
+        assert record.steps == agent.config.max_trial_steps or record.end != record.start  # novelty search
+
+
+def test_anti_trace_only_where_the_goal_was_reached_before():
+    agent, env = _agent()
+    u = _constant_utility(agent, 2, traces=10)
+    agent.run_trial(env, 2, 2)
+    assert u._n == 0  # never reached from the all-false state: no label 0 (the precondition may be missing)
+    agent.competence.reached_from[2].add(agent.flags)
+    agent.run_trial(env, 2, 2)
+    assert u._n == 1 and u._y[0] == 0.0  # one anti-trace: the perception reached, labelled 0
+
+
+def test_success_trace_excludes_the_post_success_state():
+    agent, _ = _agent()
+    trace = [np.full(agent.n_obs, float(k)) for k in range(20)]
+    agent.flags = 0b1  # G1 became true at the last step
+    agent._learn(0, 0, 0, 1.0, trace, anti_trace=False)
+    u, length = agent.utilities[0], agent.config.experts.trace_length
+    assert u.n_traces == 1 and u._n == length
+    np.testing.assert_array_equal(u._x[:length, 0], np.arange(20 - 1 - length, 19))  # states 4..18, not 19
+    np.testing.assert_allclose(u._y[:length], 1.0 - np.arange(length)[::-1] / length)
+
+
+def test_timeout_stores_no_negative():
+    agent, env = _agent(**{"max_trial_steps": 5})
+    u = _constant_utility(agent, 2, traces=0)  # below the gate: explores, times out
+    agent.competence.reached_from[2].add(agent.flags)
+    record = agent.run_trial(env, 2, 2)
+    assert record.steps == 5 and u._n == 0
