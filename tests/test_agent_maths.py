@@ -14,7 +14,7 @@ from hgrail.agent.goal_matching import GoalMatchingConfig, flags, is_achieved, m
 from hgrail.agent.goal_selector import GoalSelector, GoalSelectorConfig
 from hgrail.agent.motivation_selector import COMPETENCE, DISCOVERY, MotivationSelector, MotivationSelectorConfig
 from hgrail.agent.softmax import sample_softmax, softmax
-from hgrail.agent.state_selector import StateSelector, state_weights
+from hgrail.agent.state_selector import StateSelector, StateSelectorConfig, state_weights
 from hgrail.agent.subgoal_selector import (
     SubGoalSelector,
     SubGoalSelectorConfig,
@@ -281,11 +281,20 @@ def test_subgoal_select_only_available():
     assert {sg.select(0, 0b110, 0.3, rng) for _ in range(100)} == {0}
 
 
+def test_state_selector_prefers_deeper_states_with_depth_weight():
+    ss = StateSelector(StateSelectorConfig(depth_weight=1.0))
+    ss.add(0b111)  # three goals true: weight 4 against the all-false start's 1
+    rng = np.random.default_rng(9)
+    for _ in range(500):
+        ss.select(rng)
+    assert ss.n_chosen[1] > 2 * ss.n_chosen[0]  # with depth_weight 0 the two stay within 40 of each other
+
+
 def test_temperature_formula():
     assert temperature(0.0, 0.01, 0.6) == pytest.approx(0.6)
     assert temperature(1.0, 0.01, 0.6) == pytest.approx(0.01)
     assert temperature(0.5, 0.01, 0.6) == pytest.approx(0.305)
-    sg = _selector(1)
+    sg = _selector(1, tau_max=0.6)  # SPEC §5.6's value (hgrail's default is 0.2, SPEC §5.9)
     assert sg.tau(0.0) == pytest.approx(0.6)
     assert sg.tau(1.0) == pytest.approx(0.01)
     assert sg.tau(0.5) == pytest.approx(0.305)
@@ -329,7 +338,7 @@ def test_state_weights_by_hand():
 
 
 def test_state_selector_archive_and_counts():
-    ss = StateSelector()
+    ss = StateSelector(StateSelectorConfig(depth_weight=0.0))  # SPEC §5.8's weights
     assert ss.states == [0] and ss.n_disc == [0] and ss.n_chosen == [0]
     ss.add(0b01)
     ss.add(0b11)
@@ -348,7 +357,7 @@ def test_state_selector_archive_and_counts():
 
 
 def test_state_selector_count_bonus_balances():
-    ss = StateSelector()
+    ss = StateSelector(StateSelectorConfig(depth_weight=0.0))  # SPEC §5.8's weights
     ss.add(1)
     rng = np.random.default_rng(8)
     for _ in range(400):

@@ -71,6 +71,7 @@ AUTHORS: dict[str, Any] = {
     "experts.label_success_state": False,
     "experts.anti_trace_patience": 1,
     "experts.train_batches": 16,
+    "experts.hidden": 32,
     "subgoal_selector.learn_all_top_goals": False,
     "subgoal_selector.replay": 0,
     "subgoal_selector.tau_max": 0.6,

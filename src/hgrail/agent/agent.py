@@ -223,7 +223,8 @@ class HGrailAgent:
             control_steps = control_steps + 1 if in_control else 0
             if in_control:
                 u_now = float(utility(self.x[None])[0])
-                stalled = stalled + 1 if control_steps > cfg.anti_trace_steps and u_now <= u_prev else 0
+                stalled = (stalled + 1 if control_steps > cfg.anti_trace_steps
+                           and u_now <= u_prev + cfg.anti_trace_min_gain else 0)
                 u_prev = u_now
             else:
                 stalled = 0
@@ -253,7 +254,7 @@ class HGrailAgent:
                 if newly >> g & 1:
                     self.utilities[g].add_trace(before, labels)
                     self.utilities[g].train(self.rngs.expert)
-        if anti_trace and start in self.competence.reached_from[subgoal]:
+        if anti_trace and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:
             # An anti-trace: the perception where U_g stopped growing, from a start where g is reachable.
             self.utilities[subgoal].add(trace[-1][None], np.zeros(1))
             self.utilities[subgoal].train(self.rngs.expert)

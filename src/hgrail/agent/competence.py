@@ -21,7 +21,7 @@ class CompetenceConfig:
 
     window: int = 20
     """Outcomes kept per goal (2 * PT, PT = 10)."""
-    credit_exploration: bool = False
+    credit_exploration: bool = True
     """SPEC §5.9: a known goal reached other than by its own expert (in a novelty-exploration trial, or
     while another sub-goal was pursued) counts as a 0.5 attempt of it (hindsight)."""
 

@@ -39,27 +39,33 @@ class ExpertConfig:
     """Success traces U_g must hold before the expert may take control (authors: certainty x 0.05 while <= 3)."""
     trace_length: int = 15
     """Steps before a success that get a label, 1 - k / trace_length."""
-    label_success_state: bool = False
+    label_success_state: bool = True
     """SPEC §5.9 (off in hgrail-authors): the post-success perception also gets label 1."""
     novelty_memory: int = 200
     """States of the trial kept for novelty search."""
     anti_trace_steps: int = 2
     """Steps in control after which a non-increasing U_g ends the trial."""
-    anti_trace_patience: int = 1
-    """Consecutive non-increasing steps that make an anti-trace (1: the first one, as in SPEC §5.7)."""
-    hidden: int = 32
-    """Hidden units of the utility MLP."""
+    anti_trace_patience: int = 3
+    """SPEC §5.9: consecutive non-increasing steps that make an anti-trace (1: the first one, SPEC §5.7)."""
+    anti_trace_negatives: bool = True
+    """Store the perception reached at an anti-trace with label 0 (SPEC §5.7); off: the anti-trace only
+    ends the trial (SPEC §5.9 candidate)."""
+    anti_trace_min_gain: float = 0.0
+    """SPEC §5.9: a step raising U_g by no more than this counts as not increasing (0: SPEC §5.7), so an
+    expert hovering on a plateau of U_g next to the goal is stopped and the plateau labelled 0."""
+    hidden: int = 64
+    """Hidden units of the utility MLP (SPEC §5.9: 64, a sharper peak at the goal; hgrail-authors: 32)."""
     learning_rate: float = 0.5
     """SGD step of the utility MLP."""
-    train_batches: int = 16
-    """Minibatches of 32 per training call (once per trial)."""
+    train_batches: int = 48
+    """Minibatches of 32 per training call (SPEC §5.9: 48, enough to fit each new trace; hgrail-authors: 16)."""
     buffer_size: int = 4000
     """Labelled perceptions kept per goal."""
     world_model_ridge: float = 1e-3
     """Ridge term of the linear world model."""
     world_model_refit: int = 64
     """Transitions between refits of the world model."""
-    world_model_interactions: bool = False
+    world_model_interactions: bool = True
     """SPEC §5.9 (off in hgrail-authors): action x perception product features in the world model."""
 
     def __post_init__(self) -> None:

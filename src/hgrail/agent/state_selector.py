@@ -19,7 +19,7 @@ __all__ = ["StateSelectorConfig", "StateSelector", "state_weights"]
 class StateSelectorConfig:
     """State Selector weights."""
 
-    depth_weight: float = 0.0
+    depth_weight: float = 1.0
     """SPEC §5.9: weights grow as ``(1 + goals true in s) ** depth_weight``, so discovery starts from the
     deepest states reached, where the goals that need many others are found (0: SPEC §5.8)."""
 

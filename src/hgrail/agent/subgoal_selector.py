@@ -32,15 +32,15 @@ class SubGoalSelectorConfig:
     """Discount."""
     tau_min: float = 0.01
     """Temperature at full competence."""
-    tau_max: float = 0.6
-    """Temperature at zero competence."""
+    tau_max: float = 0.2
+    """SPEC §5.9: temperature at zero competence (SPEC §5.6: 0.6; the authors' code also carries 0.2)."""
     mode: str = "modulated"
     """modulated (H-GRAIL), fixed (ablation: tau = tau_fixed) or flat (ablation: always the top goal)."""
     tau_fixed: float = 0.1
     """Temperature of the fixed-temperature ablation."""
-    learn_all_top_goals: bool = False
+    learn_all_top_goals: bool = True
     """SPEC §5.9: every top goal's Q-learner learns from every counted trial (off-policy)."""
-    replay: int = 0
+    replay: int = 8
     """SPEC §5.9: counted sub-goal transitions replayed (Dyna-style) after each trial; 0: none."""
     replay_memory: int = 500
     """Most recent counted transitions kept for replay."""

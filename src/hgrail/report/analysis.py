@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from ..scenarios import Scenario
 from ..scenarios.formula import names
 from .load import Experiment, RunData
-from .metrics import first_at_least, mann_whitney_u, median_iqr
+from .metrics import first_at_least, forgetting, mann_whitney_u, median_iqr
 
 __all__ = ["SystemCurves", "curves", "discovery_epochs", "change_epochs", "deep_goals", "analyse"]
 
@@ -114,10 +114,26 @@ def analyse(experiment: Experiment) -> dict:
             "motivation_share": _motivation_share(runs, n_epochs),
             "temperature": _temperature(runs, n_epochs),
             "curricula": _curricula(runs, bounds),
+            "forgetting": [[list(f) for f in forgetting(r.evaluation)] for r in runs],
+            "mastered": _mastered(runs, bounds),
         }
     return {"scenario": scenario.name, "epochs": n_epochs, "changes": changes, "goals": goals,
             "deep_goals": deep_goals(scenario), "threshold": THRESHOLD, "systems": systems,
             "claims": _claims(systems, deep_goals(scenario), never), "unfinished": experiment.unfinished}
+
+
+def _mastered(runs: list[RunData], bounds: list[int]) -> dict[str, float]:
+    """Share of goal x phase pairs (over seeds) whose test score reached THRESHOLD before the phase ended."""
+    hits: dict[str, list[bool]] = {}
+    for run in runs:
+        for k in range(len(bounds) - 1):
+            best: dict[str, float] = {}
+            for r in run.evaluation:
+                if bounds[k] <= r["epoch"] < bounds[k + 1]:
+                    best[r["goal"]] = max(best.get(r["goal"], 0.0), r["score"])
+            for goal, score in best.items():
+                hits.setdefault(f"{goal}@{k}", []).append(score >= THRESHOLD)
+    return {key: float(np.mean(v)) for key, v in hits.items()}
 
 
 def _binned(runs: list[RunData], n_epochs: int, value, width: int = 50) -> list[float]:

@@ -91,6 +91,16 @@ def summary_markdown(s: dict) -> str:
             rows.append([system, fmt(ok[len(ok) // 2] if ok else math.nan), f"{len(ok)}/{len(rec)}",
                          ", ".join(fmt(x) for x in rec)])
         out += _table(["system", "median", "recovered", "per seed"], rows)
+    out += ["", "## Mastery and forgetting", "",
+            f"Mastered: share of goal x phase pairs (all seeds) whose test score reached {s['threshold']} "
+            "before the phase ended. Forgotten: a goal that scored >= 0.9 and later < 0.5 at two consecutive "
+            "evaluations of the same phase (a world that did not change).", ""]
+    rows = []
+    for system in systems:
+        m, lost = s["systems"][system]["mastered"], s["systems"][system]["forgetting"]
+        rows.append([system, f"{sum(m.values()) / max(len(m), 1):.0%}", str(sum(map(len, lost))),
+                     f"{sum(bool(x) for x in lost)}/{len(lost)}"])
+    out += _table(["system", "mastered", "forgotten (goals)", "runs with forgetting"], rows)
     out += ["", "## Cost", ""]
     out += _table(["system", "wall time per run (s)"],
                   [[system, f"{sum(w) / len(w):.1f} (min {min(w):.1f}, max {max(w):.1f})"]
