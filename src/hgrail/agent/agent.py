@@ -10,8 +10,8 @@ The agent sees only observations and actions (``perception``, ``image``): never 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import gymnasium as gym
@@ -22,7 +22,7 @@ from ..config import AgentConfig
 from ..seeding import Rngs
 from . import goal_matching
 from .competence import Competence
-from .experts import CandidatePool, TrialMemory, UtilityModel, WorldModel, brownian
+from .experts import AntiTrace, CandidatePool, TrialMemory, UtilityModel, WorldModel, brownian
 from .goal_discovery import GoalRepresentation, GoalRepresentationMap, detect
 from .goal_selector import GoalSelector
 from .motivation_selector import COMPETENCE, DISCOVERY, MotivationSelector
@@ -186,9 +186,9 @@ class HGrailAgent:
         utility = self.utilities[subgoal] if subgoal is not None else None
         trusted = utility is not None and utility.trusted  # the trace-count gate (SPEC §5.7)
         # in_control stays False in an exploration trial (no sub-goal, no utility) or before the gate.
-        in_control, control_steps, stalled, anti_trace = False, 0, 0, False
-        u_prev = -np.inf  # U_g of the perception before the step, while in control
-        move, hold = self.low * 0, 0
+        in_control, anti_trace = False, False
+        watch = AntiTrace(cfg.anti_trace_steps, cfg.anti_trace_patience, cfg.anti_trace_min_gain)
+        walk = [self.low * 0, 0]  # the Brownian move and the steps it is kept (frozen learning)
         for _ in range(self.config.max_trial_steps):
             if self.learning:
                 visited.add(self.x)
@@ -200,14 +200,8 @@ class HGrailAgent:
                 best = int(u.argmax())
                 was_in_control, in_control = in_control, bool(u[best] >= cfg.certainty_threshold)
                 if in_control and not was_in_control:
-                    u_prev = float(utility(self.x[None])[0])
-            if in_control:
-                action = candidates[best]
-            elif self.learning:
-                action = candidates[int(visited.novelty(predicted).argmax())]
-            else:
-                move, hold = brownian(move, hold, self.low, self.high, self.rngs.expert)
-                action = move
+                    watch.take_control(float(utility(self.x[None])[0]))
+            action = candidates[best] if in_control else self._explore(candidates, predicted, visited, walk)
             x_before = self.x
             obs = env.step(action.astype(np.float32))[0]
             self.steps += 1
@@ -218,18 +212,9 @@ class HGrailAgent:
             trace.append(self.x)
             if self.flags != start:
                 break
-            # 3. Anti-trace: in control for more than a few steps, and the perception reached did not
-            # raise U_g (judged on what happened, not on the world model's prediction).
-            control_steps = control_steps + 1 if in_control else 0
-            if in_control:
-                u_now = float(utility(self.x[None])[0])
-                stalled = (stalled + 1 if control_steps > cfg.anti_trace_steps
-                           and u_now <= u_prev + cfg.anti_trace_min_gain else 0)
-                u_prev = u_now
-            else:
-                stalled = 0
-            if stalled >= cfg.anti_trace_patience:
-                anti_trace = True
+            # 3. Anti-trace: in control, and the perception reached stopped raising U_g.
+            anti_trace = watch.update(in_control, float(utility(self.x[None])[0]) if in_control else -np.inf)
+            if anti_trace:
                 break
         reached = subgoal is not None and bool(self.flags >> subgoal & 1)
         attempt = (1.0 if in_control else 0.5) if reached else 0.0
@@ -237,15 +222,45 @@ class HGrailAgent:
             self._learn(start, subgoal, top, attempt, trace, anti_trace)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
 
+    def _explore(self, candidates: NDArray[np.float64], predicted: NDArray[np.float64], visited: TrialMemory,
+                 walk: list) -> NDArray[np.float64]:
+        """Intrinsic move: the most novel candidate while learning, a Brownian move when frozen (SPEC §5.7)."""
+        if self.learning:
+            return candidates[int(visited.novelty(predicted).argmax())]
+        walk[0], walk[1] = brownian(walk[0], walk[1], self.low, self.high, self.rngs.expert)
+        return walk[0]
+
     # ============================================================================================
     def _learn(self, start: int, subgoal: int | None, top: int | None, attempt: float,
                trace: list[NDArray[np.float64]], anti_trace: bool) -> None:
         """Update the experts, competence, the Sub-Goal and Goal Selectors, and the archive."""
-        cfg = self.config.experts
         newly = self.flags & ~start
+        self._learn_experts(start, subgoal, newly, trace, anti_trace)
+        credited = [(subgoal, attempt)] if subgoal is not None else []
+        if self.config.competence.credit_exploration:  # SPEC §5.9: a goal met while not its own expert's 0.5
+            credited += [(g, 0.5) for g in range(len(self.grm)) if newly >> g & 1 and g != subgoal]
+        sgs = self.config.subgoal_selector
+        for goal, outcome in credited:
+            if not self.competence.update(goal, start, outcome):
+                continue  # never reached from here: no competence, no Q-update (SPEC §5.3, §5.6)
+            own = top if top is not None else goal
+            tops = [t for t in range(len(self.grm)) if not start >> t & 1] if sgs.learn_all_top_goals else [own]
+            for t in tops:
+                self.subgoal_selector.update(t, start, goal, outcome, self.flags)
+            if sgs.replay:
+                self.subgoal_selector.remember(own, start, goal, outcome, self.flags)
+            self.goal_selector.update(goal, self.competence.improvement(goal))
+        if sgs.replay:
+            self.subgoal_selector.replay(self.rngs.subgoal)
+        self.state_selector.add(self.flags)
+
+    def _learn_experts(self, start: int, subgoal: int | None, newly: int, trace: list[NDArray[np.float64]],
+                       anti_trace: bool) -> None:
+        """Success traces for every goal that became true; the anti-trace of the sub-goal (SPEC §5.7)."""
+        cfg = self.config.experts
         if newly:
-            # A success trace: the states *before* the success (the last one already shows the goal's
-            # effect), labelled 1 - k / trace_length, k steps before it (SPEC §5.7).
+            # The states *before* the success (the last one already shows the goal's effect), labelled
+            # 1 - k / trace_length, k steps before it; SPEC §5.9 adds the post-success state at 1.
             before = np.array(trace[-cfg.trace_length - 1:-1])
             labels = 1.0 - np.arange(len(before))[::-1] / cfg.trace_length
             if cfg.label_success_state:
@@ -255,27 +270,9 @@ class HGrailAgent:
                     self.utilities[g].add_trace(before, labels)
                     self.utilities[g].train(self.rngs.expert)
         if anti_trace and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:
-            # An anti-trace: the perception where U_g stopped growing, from a start where g is reachable.
+            # The perception where U_g stopped growing, from a start where g has been reached before.
             self.utilities[subgoal].add(trace[-1][None], np.zeros(1))
             self.utilities[subgoal].train(self.rngs.expert)
-        credited = [(subgoal, attempt)] if subgoal is not None else []
-        if self.config.competence.credit_exploration:  # SPEC §5.9: a goal met while not its own expert's 0.5
-            credited += [(g, 0.5) for g in range(len(self.grm)) if newly >> g & 1 and g != subgoal]
-        for goal, outcome in credited:
-            if not self.competence.update(goal, start, outcome):
-                continue  # never reached from here: no competence, no Q-update (SPEC §5.3, §5.6)
-            own = top if top is not None else goal
-            tops = [own]
-            if self.config.subgoal_selector.learn_all_top_goals:
-                tops = [t for t in range(len(self.grm)) if not start >> t & 1]
-            for t in tops:
-                self.subgoal_selector.update(t, start, goal, outcome, self.flags)
-            if self.config.subgoal_selector.replay:
-                self.subgoal_selector.remember(own, start, goal, outcome, self.flags)
-            self.goal_selector.update(goal, self.competence.improvement(goal))
-        if self.config.subgoal_selector.replay:
-            self.subgoal_selector.replay(self.rngs.subgoal)
-        self.state_selector.add(self.flags)
 
     def _observe(self, obs: dict[str, NDArray], reset: bool = False) -> None:
         """Take in an observation; compare frames within a trial only, never across a reset."""

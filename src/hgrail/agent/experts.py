@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
-    "ExpertConfig", "WorldModel", "UtilityModel", "CandidatePool", "TrialMemory", "candidate_actions", "novelty",
-    "brownian",
+    "ExpertConfig", "WorldModel", "UtilityModel", "CandidatePool", "TrialMemory", "AntiTrace", "candidate_actions",
+    "novelty", "brownian",
 ]
 
 Array = NDArray[np.float64]
@@ -140,6 +140,31 @@ class TrialMemory:
         return novelty(predicted, self._x[:n], self._sq[:n])
 
 
+class AntiTrace:
+    """Watches an expert in control: an anti-trace is ``patience`` consecutive steps, after the first
+    ``steps`` in control, on which U_g of the perception actually reached did not grow by more than
+    ``min_gain`` (SPEC §5.7: judged on what happened, not on the world model's prediction)."""
+
+    def __init__(self, steps: int, patience: int, min_gain: float) -> None:
+        self.steps, self.patience, self.min_gain = steps, patience, min_gain
+        self.control_steps, self.stalled, self.u_prev = 0, 0, -np.inf
+
+    def take_control(self, u: float) -> None:
+        """The expert takes control at a perception of utility ``u``."""
+        self.u_prev = u
+
+    def update(self, in_control: bool, u_now: float = -np.inf) -> bool:
+        """After a step: whether it completes an anti-trace (``u_now``: U_g of the perception reached)."""
+        if not in_control:
+            self.control_steps = self.stalled = 0
+            return False
+        self.control_steps += 1
+        stalled = self.control_steps > self.steps and u_now <= self.u_prev + self.min_gain
+        self.stalled = self.stalled + 1 if stalled else 0
+        self.u_prev = u_now
+        return self.stalled >= self.patience
+
+
 def brownian(previous: Array, steps_left: int, low: Array, high: Array,
              rng: np.random.Generator) -> tuple[Array, int]:
     """Evaluation-time intrinsic move: keep going, with a new random heading every 1-3 steps."""
@@ -248,13 +273,14 @@ class UtilityModel:
         if size == 0 or not self._y[:size].any():
             return 0.0  # nothing positive yet: U stays 0 and the expert explores
         self.trained = True
-        loss = 0.0
         for _ in range(self.config.train_batches):
             idx = rng.integers(0, size, min(32, size))
-            loss = self._sgd_step(self._x[idx], self._y[idx])
-        return loss
+            p = self._sgd_step(self._x[idx], self._y[idx])
+        y, eps = self._y[idx], 1e-9  # the loss of the last minibatch, before its step
+        return float(-(y * np.log(p + eps) + (1 - y) * np.log(1 - p + eps)).mean())
 
-    def _sgd_step(self, x: Array, y: Array) -> float:
+    def _sgd_step(self, x: Array, y: Array) -> Array:
+        """One SGD step; returns the predictions it was computed from."""
         h = np.tanh(x @ self.w1 + self.b1)
         p = 1.0 / (1.0 + np.exp(-(h @ self.w2 + self.b2)))
         g = (p - y) / len(y)  # d(BCE)/dz for a sigmoid output
@@ -264,5 +290,4 @@ class UtilityModel:
         self.b2 -= lr * g.sum()
         self.w1 -= lr * x.T @ gh
         self.b1 -= lr * gh.sum(0)
-        eps = 1e-9
-        return float(-(y * np.log(p + eps) + (1 - y) * np.log(1 - p + eps)).mean())
+        return p
