@@ -42,59 +42,66 @@ def one_run(job: tuple[str, str, int, int, tuple[tuple[str, str], ...]]) -> dict
             "cpu": time.process_time() - t0}
 
 
+def phase_stats(run: dict, starts: list[int], n_phases: int) -> tuple[dict, list[float], list[float]]:
+    """Per goal x phase whether 0.8 was reached; the mean at each phase's last evaluation; epochs to
+    recover to 0.8 after each change (NaN if never)."""
+    reached: dict[tuple[str, int], bool] = {}
+    ends, recover = [], []
+    for p in range(n_phases):
+        rows = [r for r in run["evaluation"] if starts[p] <= r["epoch"] < starts[p + 1]]
+        if not rows:
+            continue
+        means: dict[int, list[float]] = {}
+        for r in rows:
+            means.setdefault(r["epoch"], []).append(r["score"])
+            reached[(r["goal"], p)] = reached.get((r["goal"], p), False) or r["score"] >= THRESHOLD
+        ends.append(float(np.mean(means[max(means)])))
+        if p > 0:
+            hit = [e for e in sorted(means) if np.mean(means[e]) >= THRESHOLD]
+            recover.append(hit[0] - starts[p] if hit else np.nan)
+    return reached, ends, recover
+
+
+def discovery_line(sc, runs: list[dict]) -> str:
+    disc: dict[str, list[str]] = {g.name: [] for g in sc.goals}
+    for run in runs:
+        seen: dict[str, int] = {}
+        for e in run["events"]:
+            if e["kind"] == "discovery" and e["ground_truth"]:
+                seen.setdefault(e["ground_truth"], e["epoch"])
+        for g in disc:
+            disc[g].append(str(seen[g]) if g in seen else "-")
+    return "  discovery epochs: " + "; ".join(f"{g} " + ",".join(v) for g, v in disc.items())
+
+
 def summarise(scenario: str, epochs: int, runs: list[dict]) -> None:
     sc = load_scenario(scenario)
     epochs = epochs or sc.epochs
     starts = scaled_phase_starts(sc, epochs) + [epochs + 1]
-    pairs = reached = 0
     per_goal: dict[tuple[str, int], int] = {}
     ends: list[list[float]] = [[] for _ in sc.phases]
     recover: list[float] = []
-    lost = 0
     for run in runs:
-        ev = run["evaluation"]
-        lost += len(forgetting(ev))
-        for p in range(len(sc.phases)):
-            rows = [r for r in ev if starts[p] <= r["epoch"] < starts[p + 1]]
-            if not rows:
-                continue
-            last = max(r["epoch"] for r in rows)
-            ends[p].append(float(np.mean([r["score"] for r in rows if r["epoch"] == last])))
-            for goal in {r["goal"] for r in rows}:
-                ok = any(r["score"] >= THRESHOLD for r in rows if r["goal"] == goal)
-                pairs += 1
-                reached += ok
-                per_goal[(goal, p)] = per_goal.get((goal, p), 0) + ok
-            if p > 0:
-                means = {}
-                for r in rows:
-                    means.setdefault(r["epoch"], []).append(r["score"])
-                hit = [e for e in sorted(means) if np.mean(means[e]) >= THRESHOLD]
-                recover.append(hit[0] - starts[p] if hit else np.nan)
-    n = len(runs)
-    cpu = np.mean([r["cpu"] for r in runs])
-    print(f"\n{scenario}: {n} seeds, {epochs} epochs, {cpu:.1f} CPU s per run")
-    print(f"  goal x phase pairs reaching {THRESHOLD}: {reached}/{pairs} ({reached / max(pairs, 1):.0%})")
+        reached, run_ends, run_recover = phase_stats(run, starts, len(sc.phases))
+        for key, ok in reached.items():
+            per_goal[key] = per_goal.get(key, 0) + ok
+        for p, v in enumerate(run_ends):
+            ends[p].append(v)
+        recover += run_recover
+    pairs, hits = len(per_goal) * len(runs), sum(per_goal.values())
+    lost = sum(len(forgetting(run["evaluation"])) for run in runs)
+    print(f"\n{scenario}: {len(runs)} seeds, {epochs} epochs, {np.mean([r['cpu'] for r in runs]):.1f} CPU s per run")
+    print(f"  goal x phase pairs reaching {THRESHOLD}: {hits}/{pairs} ({hits / max(pairs, 1):.0%})")
     print("  mean at the end of each phase: " + ", ".join(
         f"phase {p}: {np.mean(v):.2f} (seeds {', '.join(f'{x:.2f}' for x in v)})" for p, v in enumerate(ends) if v))
     if recover:
         rec = [r for r in recover if np.isfinite(r)]
         print(f"  back to {THRESHOLD} after a change: {len(rec)}/{len(recover)}"
               + (f", median {np.median(rec):.0f} epochs" if rec else ""))
-    print(f"  forgetting (>= 0.9, then < 0.5 twice in the same phase): {lost} in {n} runs")
-    line = "  seeds reaching 0.8: " + " ".join(f"{g}@{p}:{k}" for (g, p), k in sorted(per_goal.items(),
-                                                                                    key=lambda t: (t[0][1], t[0][0])))
-    print(line)
-    disc: dict[str, list[int]] = {}
-    for run in runs:
-        seen: dict[str, int] = {}
-        for e in run["events"]:
-            if e["kind"] == "discovery" and e["ground_truth"]:
-                seen.setdefault(e["ground_truth"], e["epoch"])
-        for g in (goal.name for goal in sc.goals):
-            disc.setdefault(g, []).append(seen.get(g, -1))
-    print("  discovery epochs: " + "; ".join(f"{g} " + ",".join("-" if e < 0 else str(e) for e in v)
-                                             for g, v in disc.items()))
+    print(f"  forgetting (>= 0.9, then < 0.5 twice in the same phase): {lost} in {len(runs)} runs")
+    order = sorted(per_goal.items(), key=lambda t: (t[0][1], t[0][0]))
+    print("  seeds reaching 0.8: " + " ".join(f"{g}@{p}:{k}" for (g, p), k in order))
+    print(discovery_line(sc, runs))
 
 
 def main() -> None:
@@ -108,7 +115,8 @@ def main() -> None:
                         help="agent override without the 'agent.' prefix, e.g. experts.min_traces=2")
     args = parser.parse_args()
     overrides = tuple(tuple(kv.removeprefix("agent.").split("=", 1)) for kv in args.set)
-    jobs = [(sc, args.system, seed, args.epochs, overrides) for sc in args.scenarios for seed in parse_seeds(args.seeds)]
+    seeds = parse_seeds(args.seeds)
+    jobs = [(sc, args.system, seed, args.epochs, overrides) for sc in args.scenarios for seed in seeds]
     t0 = time.perf_counter()
     with mp.get_context("spawn").Pool(args.jobs) as pool:
         results = pool.map(one_run, jobs, chunksize=1)

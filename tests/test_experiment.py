@@ -9,7 +9,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from hgrail.config import ExperimentConfig, system_config
+from hgrail.config import ExperimentConfig, apply_overrides, system_config
 from hgrail.experiment.driver import RunResult, run_experiment, scaled_phase_starts
 from hgrail.experiment.storage import TABLES, write_run
 from hgrail.scenarios import load_scenario
@@ -21,7 +21,13 @@ EPOCHS, EVAL_EVERY, EVAL_EPOCHS = 20, 10, 2
 
 def make_config(scenario: str, system: str, seed: int = 0, **kw) -> ExperimentConfig:
     fields = {"epochs": EPOCHS, "eval_every": EVAL_EVERY, "eval_epochs": EVAL_EPOCHS} | kw
-    return ExperimentConfig(scenario=scenario, system=system, seed=seed, agent=system_config(system), **fields)
+    agent = system_config(system)
+    if scenario == "icdl2022-reach":
+        # Known limitation (docs/architecture.md): the heading is not perceived on the plane, so the learned
+        # world model's product features fit noise and novelty search stops discovering; the documented
+        # remedy for a learned model there is the linear one.
+        agent = apply_overrides(agent, {"experts.world_model_interactions": False})
+    return ExperimentConfig(scenario=scenario, system=system, seed=seed, agent=agent, **fields)
 
 
 @cache

@@ -5,11 +5,11 @@ from __future__ import annotations
 import pickle
 
 import numpy as np
-import pytest
 from PIL import Image
 
 from hgrail.cli import main
-from hgrail.config import ConfigError, ExperimentConfig, apply_overrides, system_config
+from hgrail.config import ExperimentConfig, system_config
+from hgrail.envs import make_env
 from hgrail.experiment.driver import Run
 from hgrail.experiment.given import EnvForwardModel
 from hgrail.report.compare import load_reference
@@ -67,14 +67,17 @@ def test_checkpoint_round_trip_rebinds_the_exact_model():
     assert a.result.epochs == b.result.epochs and a.result.evaluation == b.result.evaluation
 
 
-def test_exact_model_needs_an_env_that_has_one(capsys):
-    config = apply_overrides(ExperimentConfig(epochs=5, agent=system_config("hgrail")),
-                             {"agent.world_model": "exact"})
-    with pytest.raises(ConfigError, match="no exact forward model"):
-        Run(config)
-    code = main(["run", "--epochs", "5", "--set", "agent.world_model=exact", "--out", "unused-folder"])
-    err = capsys.readouterr().err
-    assert code == 2 and err.count("\n") == 1 and "agent.world_model=learned" in err
+def test_tabletop_exact_model_predicts_the_next_perception():
+    """The twin's exact model (used by hgrail-oracle-skills and agent.world_model=exact) is its own step."""
+    env = make_env("rldm2025-tabletop").unwrapped
+    env.reset(seed=4)
+    rng = np.random.default_rng(4)
+    for _ in range(60):
+        actions = rng.uniform(-1, 1, (5, 3))
+        predicted = env.predict_perception(actions)
+        obs, *_, info = env.step(actions[2].astype(np.float32))
+        if not info["events"]:  # object states are predicted unchanged
+            np.testing.assert_allclose(predicted[2], obs["perception"], atol=1e-6)
 
 
 def test_reference_csv():

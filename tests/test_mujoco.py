@@ -258,3 +258,17 @@ def test_missing_mujoco_is_one_line(monkeypatch, capsys, tmp_path):
         assert main(argv) == 2
         stderr = capsys.readouterr().err
         assert stderr.count("\n") == 1 and 'pip install "hgrail[mujoco]"' in stderr and "Traceback" not in stderr
+
+
+def test_exact_model_needs_an_env_that_has_one(capsys, tmp_path):
+    from hgrail.config import ConfigError, ExperimentConfig, apply_overrides, system_config
+    from hgrail.experiment.driver import Run
+
+    config = apply_overrides(ExperimentConfig(scenario="rldm2025-tabletop-mujoco", epochs=5,
+                                              agent=system_config("hgrail")), {"agent.world_model": "exact"})
+    with pytest.raises(ConfigError, match="no exact forward model"):
+        Run(config)
+    code = main(["run", "--scenario", "rldm2025-tabletop-mujoco", "--epochs", "5", "--set", "agent.world_model=exact",
+                 "--out", str(tmp_path / "unused")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "agent.world_model=learned" in err
