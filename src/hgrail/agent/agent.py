@@ -200,7 +200,7 @@ class HGrailAgent:
                 best = int(u.argmax())
                 was_in_control, in_control = in_control, bool(u[best] >= cfg.certainty_threshold)
                 if in_control and not was_in_control:
-                    watch.take_control(float(utility(self.x[None])[0]))
+                    watch.take_control(lambda: float(utility(self.x[None])[0]))
             action = candidates[best] if in_control else self._explore(candidates, predicted, visited, walk)
             x_before = self.x
             obs = env.step(action.astype(np.float32))[0]
@@ -213,7 +213,7 @@ class HGrailAgent:
             if self.flags != start:
                 break
             # 3. Anti-trace: in control, and the perception reached stopped raising U_g.
-            anti_trace = watch.update(in_control, float(utility(self.x[None])[0]) if in_control else -np.inf)
+            anti_trace = watch.update(in_control, lambda: float(utility(self.x[None])[0]))
             if anti_trace:
                 break
         reached = subgoal is not None and bool(self.flags >> subgoal & 1)

@@ -14,6 +14,7 @@ All maths is plain numpy: tiny MLPs are 4-7x faster per call in numpy than in to
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,25 +144,32 @@ class TrialMemory:
 class AntiTrace:
     """Watches an expert in control: an anti-trace is ``patience`` consecutive steps, after the first
     ``steps`` in control, on which U_g of the perception actually reached did not grow by more than
-    ``min_gain`` (SPEC §5.7: judged on what happened, not on the world model's prediction)."""
+    ``min_gain`` (SPEC §5.7: judged on what happened, not on the world model's prediction).
+
+    Utilities come as callables and are computed only when a later comparison needs them.
+    """
 
     def __init__(self, steps: int, patience: int, min_gain: float) -> None:
         self.steps, self.patience, self.min_gain = steps, patience, min_gain
         self.control_steps, self.stalled, self.u_prev = 0, 0, -np.inf
 
-    def take_control(self, u: float) -> None:
-        """The expert takes control at a perception of utility ``u``."""
-        self.u_prev = u
+    def take_control(self, u: Callable[[], float]) -> None:
+        """The expert takes control at a perception of utility ``u()``."""
+        if self.steps == 0:  # compared at the very next step
+            self.u_prev = u()
 
-    def update(self, in_control: bool, u_now: float = -np.inf) -> bool:
-        """After a step: whether it completes an anti-trace (``u_now``: U_g of the perception reached)."""
+    def update(self, in_control: bool, u_now: Callable[[], float]) -> bool:
+        """After a step: whether it completes an anti-trace (``u_now()``: U_g of the perception reached)."""
         if not in_control:
             self.control_steps = self.stalled = 0
             return False
         self.control_steps += 1
-        stalled = self.control_steps > self.steps and u_now <= self.u_prev + self.min_gain
+        if self.control_steps < self.steps:
+            return False  # neither compared now nor at the next step
+        u = u_now()
+        stalled = self.control_steps > self.steps and u <= self.u_prev + self.min_gain
         self.stalled = self.stalled + 1 if stalled else 0
-        self.u_prev = u_now
+        self.u_prev = u
         return self.stalled >= self.patience
 
 
@@ -202,7 +210,7 @@ class WorldModel:
         f[:n_obs] = x
         f[n_obs:n_obs + n_act] = a
         if self.interactions:
-            f[n_obs + n_act + 1:] = np.outer(a, x).ravel()
+            np.multiply(a[:, None], x, out=f[n_obs + n_act + 1:].reshape(n_act, n_obs))  # a (x) x, in place
         self._deltas[i] = x_next - x
         self._pending += 1
         if self._pending == len(self._features):
@@ -284,7 +292,8 @@ class UtilityModel:
         h = np.tanh(x @ self.w1 + self.b1)
         p = 1.0 / (1.0 + np.exp(-(h @ self.w2 + self.b2)))
         g = (p - y) / len(y)  # d(BCE)/dz for a sigmoid output
-        gh = np.outer(g, self.w2) * (1.0 - h * h)
+        gh = g[:, None] * self.w2  # the outer product g w2^T
+        gh *= 1.0 - h * h
         lr = self.config.learning_rate
         self.w2 -= lr * h.T @ g
         self.b2 -= lr * g.sum()
