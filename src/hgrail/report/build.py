@@ -10,6 +10,7 @@ import math
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+import numpy as np
 
 from ..experiment.storage import atomic_write
 from .analysis import analyse, curves
@@ -88,7 +89,8 @@ def summary_markdown(s: dict) -> str:
         for system in systems:
             rec = s["systems"][system]["recovery"]
             ok = sorted(x for x in rec if not math.isnan(x))
-            rows.append([system, fmt(ok[len(ok) // 2] if ok else math.nan), f"{len(ok)}/{len(rec)}",
+            # the median over the seeds that recovered (the claims rank the others last)
+            rows.append([system, fmt(float(np.median(ok)) if ok else math.nan), f"{len(ok)}/{len(rec)}",
                          ", ".join(fmt(x) for x in rec)])
         out += _table(["system", "median", "recovered", "per seed"], rows)
     out += ["", "## Mastery and forgetting", "",
