@@ -239,19 +239,12 @@ class HGrailAgent:
         credited = [(subgoal, attempt)] if subgoal is not None else []
         if self.config.competence.credit_exploration:  # SPEC §5.9: a goal met while not its own expert's 0.5
             credited += [(g, 0.5) for g in range(len(self.grm)) if newly >> g & 1 and g != subgoal]
-        sgs = self.config.subgoal_selector
         for goal, outcome in credited:
             if not self.competence.update(goal, start, outcome):
                 continue  # never reached from here: no competence, no Q-update (SPEC §5.3, §5.6)
-            own = top if top is not None else goal
-            tops = [t for t in range(len(self.grm)) if not start >> t & 1] if sgs.learn_all_top_goals else [own]
-            for t in tops:
-                self.subgoal_selector.update(t, start, goal, outcome, self.flags)
-            if sgs.replay:
-                self.subgoal_selector.remember(own, start, goal, outcome, self.flags)
+            self.subgoal_selector.learn(top if top is not None else goal, start, goal, outcome, self.flags)
             self.goal_selector.update(goal, self.competence.improvement(goal))
-        if sgs.replay:
-            self.subgoal_selector.replay(self.rngs.subgoal)
+        self.subgoal_selector.replay(self.rngs.subgoal)
         self.state_selector.add(self.flags)
 
     def _learn_experts(self, start: int, subgoal: int | None, newly: int, trace: list[NDArray[np.float64]],

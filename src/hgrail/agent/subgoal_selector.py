@@ -121,6 +121,17 @@ class SubGoalSelector:
         row = self.row(top, state)
         row[subgoal] = q_update(row[subgoal], reward, next_max, self.config.alpha, self.config.gamma)
 
+    def learners(self, top: int, state: int) -> list[int]:
+        """The top goals that learn from a trial of ``top``'s epoch started in ``state``: with
+        ``learn_all_top_goals`` every goal not achieved there (off-policy), else ``top`` alone."""
+        return available(state, self.n_goals) if self.config.learn_all_top_goals else [top]
+
+    def learn(self, top: int, state: int, subgoal: int, attempt: float, next_state: int) -> None:
+        """Learn from one counted trial of ``top``'s epoch, and keep it for replay."""
+        for t in self.learners(top, state):
+            self.update(t, state, subgoal, attempt, next_state)
+        if self.config.replay:
+            self.remember(top, state, subgoal, attempt, next_state)
 
     def remember(self, top: int, state: int, subgoal: int, attempt: float, next_state: int) -> None:
         """Keep a counted transition for replay (the oldest goes beyond ``replay_memory``)."""
@@ -128,15 +139,14 @@ class SubGoalSelector:
         del self.memory[: max(0, len(self.memory) - self.config.replay_memory)]
 
     def replay(self, rng: np.random.Generator) -> None:
-        """Replay ``replay`` remembered transitions: for every top goal not achieved in the transition's
-        start state with ``learn_all_top_goals``, else for its own top goal. Values then travel back
-        along a chain of sub-goals in a few trials instead of one step per visit (Dyna-Q, Sutton 1990)."""
-        if not self.memory:
+        """Replay ``replay`` remembered transitions into the Q-tables of their learners. Values then
+        travel back along a chain of sub-goals in a few trials instead of one step per visit (Dyna-Q,
+        Sutton 1990)."""
+        if not self.config.replay or not self.memory:
             return
         for i in rng.integers(0, len(self.memory), self.config.replay):
             top, state, subgoal, attempt, next_state = self.memory[i]
-            tops = available(state, self.n_goals) if self.config.learn_all_top_goals else [top]
-            for t in tops:
+            for t in self.learners(top, state):
                 self.update(t, state, subgoal, attempt, next_state)
 
 

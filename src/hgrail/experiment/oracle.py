@@ -59,16 +59,16 @@ class OracleSkills:
     def __init__(self, env: TabletopEnv | Reach2DEnv, scenario: Scenario, goal_map: dict[int, str]) -> None:
         self.goal_map = goal_map
         events = {g.name: g.event for g in scenario.goals}
+        self._plane = isinstance(env, Reach2DEnv)
         if isinstance(env, TabletopEnv):
             names = [o.name for o in scenario.objects]
-            self._tabletop: dict[str, tuple[int, Array, Array]] = {}
+            self._targets: dict[str, tuple[int, Array, Array]] = {}
             for goal, event in events.items():
                 obj = event[-1]  # the button pressed, the cylinder grabbed, the box placed into
                 home = np.array([*scenario.object(obj).position, 0.0])
-                self._tabletop[goal] = (names.index(obj), home, home + [0.0, 0.0, _TARGET_Z[event[0]]])
+                self._targets[goal] = (names.index(obj), home, home + [0.0, 0.0, _TARGET_Z[event[0]]])
             self._extent = 1.0 / env._inv_extent
-        elif isinstance(env, Reach2DEnv):
-            self._tabletop = {}
+        elif self._plane:
             self._balls = {goal: [name for name, _ in env._balls].index(event[1]) for goal, event in events.items()}
         else:
             raise ConfigError(f"agent.skills=oracle: no scripted skills for env {scenario.env!r}; "
@@ -80,8 +80,8 @@ class OracleSkills:
 
     def utility(self, ground_truth: str, x: Array) -> Array:
         """U of each row of ``x`` (perceptions) for ground-truth goal ``ground_truth``."""
-        if not self._tabletop:
+        if self._plane:
             return 1.0 - x[:, self._balls[ground_truth]]
-        slot, home, target = self._tabletop[ground_truth]
+        slot, home, target = self._targets[ground_truth]
         ee = home - x[:, 3 * slot:3 * slot + 3] * self._extent  # the perception holds object minus end effector
         return 1.0 - np.sqrt(((ee - target) ** 2).sum(axis=1)) / 2.0
