@@ -89,7 +89,7 @@ def summarise(scenario: str, epochs: int, runs: list[dict]) -> None:
             ends[p].append(v)
         recover += run_recover
     pairs, hits = len(per_goal) * len(runs), sum(per_goal.values())
-    lost = sum(len(forgetting(run["evaluation"])) for run in runs)
+    lost = [len(forgetting(run["evaluation"])) for run in runs]
     print(f"\n{scenario}: {len(runs)} seeds, {epochs} epochs, {np.mean([r['cpu'] for r in runs]):.1f} CPU s per run")
     print(f"  goal x phase pairs reaching {THRESHOLD}: {hits}/{pairs} ({hits / max(pairs, 1):.0%})")
     print("  mean at the end of each phase: " + ", ".join(
@@ -98,7 +98,8 @@ def summarise(scenario: str, epochs: int, runs: list[dict]) -> None:
         rec = [r for r in recover if np.isfinite(r)]
         print(f"  back to {THRESHOLD} after a change: {len(rec)}/{len(recover)}"
               + (f", median {np.median(rec):.0f} epochs" if rec else ""))
-    print(f"  forgetting (>= 0.9, then < 0.5 twice in the same phase): {lost} in {len(runs)} runs")
+    print(f"  forgetting (>= 0.9, then < 0.5 twice in the same phase): {sum(lost)} in {len(runs)} runs "
+          f"({sum(k > 0 for k in lost)} runs lost a goal they had mastered)")
     order = sorted(per_goal.items(), key=lambda t: (t[0][1], t[0][0]))
     print("  seeds reaching 0.8: " + " ".join(f"{g}@{p}:{k}" for (g, p), k in order))
     print(discovery_line(sc, runs))
