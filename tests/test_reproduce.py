@@ -240,7 +240,7 @@ def test_scaled_phase_schedule(tmp_path):
     proc = hgrail("reproduce", "--out", out, "--systems", "hgrail", "--seeds", "0-0", "--epochs", 40, *SHORT,
                   "--jobs", 1, "--no-report")
     assert proc.returncode == 0, proc.stderr
-    assert "phase schedule is scaled" in proc.stderr
+    assert "the scenario change moves from epoch 750 to 20" in proc.stderr
     events = pq.read_table(out / "runs/hgrail/seed_0/events.parquet").to_pylist()
     changes = [(e["epoch"], e["phase"]) for e in events if e["kind"] == "scenario_change"]
     assert changes == [(0, 0), (20, 1)]

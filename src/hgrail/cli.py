@@ -35,7 +35,7 @@ def _build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="run an environment with a random policy and save camera frames")
     demo.add_argument("--scenario", default="rldm2025-tabletop", help="built-in name or TOML path")
     demo.add_argument("--epochs", type=int, default=20, help="epochs of the random policy (default 20)")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--seed", type=_seed, default=0)
     demo.add_argument("--out", type=Path, default=Path("runs/demo"), help="folder for the PNG frames")
     demo.add_argument("--max-frames", type=int, default=12, help="at most this many frames are saved")
     demo.add_argument("--overwrite", action="store_true", help="replace an existing output folder's frames")
@@ -43,7 +43,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one system on one scenario with one seed; write the run folder")
     run.add_argument("--scenario", default="rldm2025-tabletop", help="built-in name or TOML path")
     run.add_argument("--system", default="hgrail", help="hgrail, s-gd, rnd-gd or an ablation")
-    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--seed", type=_seed, default=0)
     run.add_argument("--epochs", type=int, default=None, help="run length (default: the scenario's)")
     run.add_argument("--out", type=Path, required=True, help="run folder to create")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -98,13 +98,24 @@ def _build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--goals", type=int, required=True, help="number of goals N")
     gen.add_argument("--depth", type=int, required=True, help="length of the longest precondition chain (< N)")
     gen.add_argument("--changes", type=int, default=1, help="schedule changes K (default 1)")
-    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--seed", type=_seed, default=0)
     gen.add_argument("--env", default="tabletop", choices=["tabletop", "reach2d"])
     gen.add_argument("--epochs", type=int, default=None, help="run length (default 500 per phase)")
     gen.add_argument("--out", type=Path, required=True, help="TOML file to write")
     gen.add_argument("--overwrite", action="store_true")
     _add_render(sub)
     return parser
+
+
+def _seed(text: str) -> int:
+    """A ``--seed`` value: numpy's seed sequences take non-negative integers only."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
+    return value
 
 
 def _add_render(sub: argparse._SubParsersAction) -> None:
@@ -115,7 +126,7 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
     ren.add_argument("--view", default="perspective", choices=["top", "perspective"],
                      help="top: the agent's 64x64 camera, upscaled 8x; perspective: 640x480 with the robot")
     ren.add_argument("--clip", action="store_true", help="write a GIF of one scripted epoch instead")
-    ren.add_argument("--seed", type=int, default=0)
+    ren.add_argument("--seed", type=_seed, default=0)
 
 
 def _interrupt(signum: int, frame) -> None:
@@ -143,7 +154,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return handler(args)
     except (UsageError, ScenarioError, ConfigError, RuntimeError) as err:
         # RuntimeError covers ExperimentError and CheckpointError: problems of the folder, not bugs
-        print(f"hgrail: error: {err}", file=sys.stderr)
+        # one line, even when the input itself held a line break (a --set key, a file name)
+        message = str(err).replace("\r", "\\r").replace("\n", "\\n")
+        print(f"hgrail: error: {message}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into `head`: stop quietly, as other Unix tools do
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -239,13 +252,20 @@ def _overrides(items: list[str]) -> tuple[tuple[str, str], ...]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from .experiment.driver import run_experiment
-    from .experiment.storage import write_run
+    from .experiment.driver import Run, run_to_end
+    from .experiment.live import LIVE_FILE, LiveLog
+    from .experiment.storage import make_writable_folder, write_run
 
     config = experiment_config(args)
     out: Path = args.out
-    if out.exists() and any(out.iterdir()) and not args.overwrite:
+    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not args.overwrite:
         raise UsageError(f"{out} already holds files; choose another --out or pass --overwrite")
+    run = Run(config)  # what only the env and the agent can check fails here, before anything is written
+    try:  # fail now, not after the whole run has been computed
+        make_writable_folder(out)
+    except OSError as err:
+        raise UsageError(f"cannot write the run folder {out} ({err.strerror}); choose another --out") from None
+    _note_schedule(load_scenario(config.scenario), config.epochs)
 
     live = sys.stderr.isatty()  # a live line on a terminal, a plain log line every 100 epochs otherwise
 
@@ -256,7 +276,7 @@ def _run(args: argparse.Namespace) -> int:
                 f"{p['discovery_share']:.2f}  competence {p['competence']:.2f}")
         print(f"\r{line}" if live else line, end="" if live else "\n", file=sys.stderr, flush=True)
 
-    result = run_experiment(config, progress)
+    result = run_to_end(run, progress, [LiveLog(out / LIVE_FILE, run, fresh=True)])
     if live and not args.quiet:
         print(file=sys.stderr)
     write_run(out, config, result, load_scenario(config.scenario).text)
@@ -277,17 +297,18 @@ def summary(config: ExperimentConfig, result) -> str:
         last_of_phase[r["phase"]] = max(last_of_phase.get(r["phase"], -1), r["epoch"])
     score = {(r["epoch"], r["goal"]): r["score"] for r in result.evaluation}
     goals = sorted({r["goal"] for r in result.evaluation})
-    header = "goal  discovered " + "".join(f" score@{ep:<5}" for ep in last_of_phase.values())
+    width = max([4, *map(len, goals)]) + 1  # goal names of generated or user scenarios can be long
+    header = f"{'goal':<{width}} {'discovered':<10}" + "".join(f" score@{ep:<5}" for ep in last_of_phase.values())
     lines = [f"{config.system} on {config.scenario}, seed {config.seed}: {len(result.epochs)} epochs, "
              f"{result.env_steps:,} training + {result.eval_steps:,} test steps in {result.wall_time:.1f} s",
              header]
     for g in goals:
         cells = "".join(f" {score[(ep, g)]:<11.1f}" if (ep, g) in score else f" {'absent':<11}"
                         for ep in last_of_phase.values())
-        lines.append(f"{g:<5} {str(found.get(g, 'never')):<10}{cells}")
+        lines.append(f"{g:<{width}} {str(found.get(g, 'never')):<10}{cells}")
     means = [sum(v) / len(v) for ep in last_of_phase.values()
              if (v := [r["score"] for r in result.evaluation if r["epoch"] == ep])]
-    lines.append("mean  " + " " * 10 + "".join(f" {m:<11.2f}" for m in means))
+    lines.append(f"{'mean':<{width}} " + " " * 10 + "".join(f" {m:<11.2f}" for m in means))
     return "\n".join(lines)
 
 
@@ -321,11 +342,21 @@ def _plan(args: argparse.Namespace):
     systems = tuple(s.strip() for s in args.systems.split(",") if s.strip())
     plan = Plan(args.scenario, systems, seeds, epochs or 0, _overrides(args.set))
     plan.configs()  # validates systems and overrides before anything is written
-    if epochs and epochs != scenario.epochs:
-        starts = [round(p.start_epoch * epochs / scenario.epochs) for p in scenario.phases]
-        print(f"note: {epochs} epochs instead of {scenario.epochs}; the phase schedule is scaled: "
-              f"phases start at epochs {starts}", file=sys.stderr)
+    _note_schedule(scenario, epochs or 0)
     return plan
+
+
+def _note_schedule(scenario: Scenario, epochs: int) -> None:
+    """Say where the scenario changes go when a run is shorter or longer than the scenario (0: its own)."""
+    from .experiment.driver import scaled_phase_starts
+
+    if not epochs or epochs == scenario.epochs or len(scenario.phases) < 2:
+        return
+    old = ", ".join(str(p.start_epoch) for p in scenario.phases[1:])
+    new = ", ".join(map(str, scaled_phase_starts(scenario, epochs)[1:]))
+    what = "change moves" if len(scenario.phases) == 2 else "changes move"
+    print(f"note: {epochs} epochs instead of the scenario's {scenario.epochs}: the scenario {what} "
+          f"from epoch {old} to {new}", file=sys.stderr)
 
 
 def _backend(args: argparse.Namespace):

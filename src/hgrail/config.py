@@ -124,9 +124,9 @@ class ExperimentConfig:
     agent: AgentConfig = field(default_factory=AgentConfig)
 
     def __post_init__(self) -> None:
-        if self.epochs < 0 or self.eval_every < 1 or self.eval_epochs < 1 or self.image_noise < 0:
+        if self.epochs < 0 or self.eval_every < 1 or self.eval_epochs < 1 or self.image_noise < 0 or self.seed < 0:
             raise ConfigError("epochs must be > 0 (or 0 for the scenario's), eval_every and eval_epochs >= 1, "
-                              "image_noise >= 0")
+                              "image_noise and seed >= 0")
 
     def to_json(self) -> str:
         """The resolved configuration as JSON (``config.json``)."""

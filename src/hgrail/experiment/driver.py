@@ -14,9 +14,9 @@ never changes what training does.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -32,7 +32,7 @@ from .given import EnvForwardModel, given_goals
 from .ground_truth import GroundTruthRecorder
 from .oracle import OracleSkills
 
-__all__ = ["RunResult", "Run", "run_experiment", "scaled_phase_starts"]
+__all__ = ["RunResult", "Run", "run_experiment", "run_to_end", "RunObserver", "scaled_phase_starts"]
 
 
 @dataclass
@@ -196,9 +196,29 @@ def _event(epoch: int, kind: str, **fields: Any) -> dict[str, Any]:
 
 def run_experiment(config: ExperimentConfig, progress: Callable[[dict[str, Any]], None] | None = None) -> RunResult:
     """Run one system on one scenario to the end; return the rows of its tables."""
-    run = Run(config)
-    while not run.done:
-        run.step()
-        if progress is not None and not run.done:
-            progress(run.progress())
+    return run_to_end(Run(config), progress)
+
+
+class RunObserver(Protocol):
+    """A side output of a run (the live file, TensorBoard): reads the run after each step, never changes it."""
+
+    def observe(self, run: Run) -> None: ...
+
+    def close(self, run: Run) -> None: ...
+
+
+def run_to_end(run: Run, progress: Callable[[dict[str, Any]], None] | None = None,
+               observers: Sequence[RunObserver] = ()) -> RunResult:
+    """Advance ``run`` to its end, calling ``progress(run.progress())`` after every step but the last and
+    every observer after every step; the observers are closed at the end, or when the run stops."""
+    try:
+        while not run.done:
+            run.step()
+            for observer in observers:
+                observer.observe(run)
+            if progress is not None and not run.done:
+                progress(run.progress())
+    finally:
+        for observer in observers:
+            observer.close(run)
     return run.result

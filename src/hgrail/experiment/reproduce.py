@@ -25,8 +25,9 @@ from typing import TYPE_CHECKING, Any
 from .. import __version__
 from ..config import ExperimentConfig, apply_overrides, system_config
 from .checkpoint import load_checkpoint, save_checkpoint
-from .driver import Run
-from .storage import write_run
+from .driver import Run, RunObserver, run_to_end
+from .live import LIVE_FILE, LiveLog
+from .storage import make_writable_folder, write_run
 
 if TYPE_CHECKING:  # backends imports this module
     from .backends import Backend, Task
@@ -86,10 +87,7 @@ def claim_folder(out: Path, marker: str, text: str, what: str) -> None:
         elif out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise ExperimentError(f"{out} is not empty (or not a folder) and is not an hgrail {what}; "
                                   "choose another --out")
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"  # a folder kept from an earlier run may have become read-only
-        probe.write_text("")
-        probe.unlink()
+        make_writable_folder(out)
         if not path.exists():
             path.write_text(text + "\n")
     except OSError as err:
@@ -125,26 +123,52 @@ def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progr
             key: Any = None) -> str:
     """Run (or resume) one run to its end; the body of a worker process.
 
-    ``progress`` (a queue) receives ``(key, Run.progress())`` at most twice a second.
+    ``progress`` (a queue) receives ``(key, Run.progress())`` at most twice a second. The run's live file
+    (:mod:`~hgrail.experiment.live`) gets a line per epoch and per evaluation as they happen.
     """
     if is_finished(folder, config):
         return "skipped"
     folder.mkdir(parents=True, exist_ok=True)
     checkpoint = folder / "checkpoint.pkl"
     run = load_checkpoint(checkpoint, config) if checkpoint.exists() else Run(config)
-    resumed, last_sent = run.epoch > 0, time.monotonic()
+    resumed = run.epoch > 0
+    observers: list[RunObserver] = [LiveLog(folder / LIVE_FILE, run), _Checkpoints(checkpoint, checkpoint_every)]
     if progress is not None:  # at once: the backend learns that this run has started
         progress.put((key, run.progress()))
-    while not run.done:
-        run.step()
-        if run.epoch % checkpoint_every == 0 and not run.done:
-            save_checkpoint(checkpoint, run)
-        if progress is not None and time.monotonic() - last_sent > 0.5:
-            last_sent = time.monotonic()
-            progress.put((key, run.progress()))
+        observers.append(_Progress(progress, key))
+    run_to_end(run, observers=observers)
     write_run(folder, config, run.result, run.scenario.text)
     checkpoint.unlink(missing_ok=True)
     return "resumed" if resumed else "ran"
+
+
+class _Checkpoints:
+    """Save the run every ``every`` epochs (not at its end: the run folder is written then)."""
+
+    def __init__(self, path: Path, every: int) -> None:
+        self.path, self.every = path, every
+
+    def observe(self, run: Run) -> None:
+        if run.epoch % self.every == 0 and not run.done:
+            save_checkpoint(self.path, run)
+
+    def close(self, run: Run) -> None:
+        pass
+
+
+class _Progress:
+    """Send ``(key, run.progress())`` to the backend's queue at most twice a second."""
+
+    def __init__(self, queue: Any, key: Any) -> None:
+        self.queue, self.key, self.last_sent = queue, key, time.monotonic()
+
+    def observe(self, run: Run) -> None:
+        if time.monotonic() - self.last_sent > 0.5:
+            self.last_sent = time.monotonic()
+            self.queue.put((self.key, run.progress()))
+
+    def close(self, run: Run) -> None:
+        pass
 
 
 def run_tasks(tasks: list[Task], backend: Backend, checkpoint_every: int = 50,

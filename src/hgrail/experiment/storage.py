@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 from ..config import ExperimentConfig
 from .driver import RunResult
 
-__all__ = ["write_run", "atomic_write", "TABLES"]
+__all__ = ["write_run", "atomic_write", "make_writable_folder", "TABLES"]
 
 TABLES = {
     "epochs": ["epoch", "phase", "motivation", "goal", "start_state", "trials", "success", "steps", "discovered",
@@ -27,6 +27,16 @@ TABLES = {
     "events": ["epoch", "kind", "goal", "ground_truth", "motivation", "phase", "detail"],
     "evaluation": ["epoch", "phase", "goal", "agent_goal", "score"],
 }
+
+
+def make_writable_folder(out: Path) -> None:
+    """Create ``out`` (and its parents) and check that files can be written in it; ``OSError`` if not.
+
+    Called before a run computes anything, so that a bad ``--out`` fails at once, not after hours."""
+    out.mkdir(parents=True, exist_ok=True)
+    probe = out / ".write-test"  # a folder kept from an earlier run may have become read-only
+    probe.write_text("")
+    probe.unlink()
 
 
 def atomic_write(path: Path, write) -> None:

@@ -91,12 +91,7 @@ def analyse(experiment: Experiment) -> dict:
     for system, runs in experiment.runs.items():
         c = curves(runs, goals)
         disc = {g: [discovery_epochs(r).get(g) for r in runs] for g in goals}
-        phase_end = []
-        for k in range(len(bounds) - 1):
-            cols = [i for i, e in enumerate(c.epochs) if bounds[k] <= e < bounds[k + 1]]
-            last = cols[-1] if k < len(bounds) - 2 else len(c.epochs) - 1
-            phase_end.append({"epoch": int(c.epochs[last]), "per_seed": c.mean[:, last].round(4).tolist(),
-                              "mean": float(np.nanmean(c.mean[:, last]))})
+        phase_end = [_phase_end(c, bounds, k) for k in range(len(bounds) - 1)]
         first_high = [first_at_least(c.epochs, row, THRESHOLD, 0) for row in c.mean]
         recovery = [first_at_least(c.epochs, row, THRESHOLD, changes[0]) for row in c.mean] if changes else []
         phase0 = c.epochs < (changes[0] if changes else n_epochs + 1)
@@ -120,6 +115,19 @@ def analyse(experiment: Experiment) -> dict:
     return {"scenario": scenario.name, "epochs": n_epochs, "changes": changes, "goals": goals,
             "deep_goals": deep_goals(scenario), "threshold": THRESHOLD, "systems": systems,
             "claims": _claims(systems, deep_goals(scenario), never), "unfinished": experiment.unfinished}
+
+
+def _phase_end(c: SystemCurves, bounds: list[int], k: int) -> dict:
+    """Competence at the last evaluation of phase ``k`` (the run's last one for the last phase). A phase
+    shorter than ``eval_every`` may hold no evaluation: its epoch is None and its scores NaN."""
+    cols = [i for i, e in enumerate(c.epochs) if bounds[k] <= e < bounds[k + 1]]
+    if k == len(bounds) - 2:
+        cols = [len(c.epochs) - 1]
+    if not cols:
+        return {"epoch": None, "per_seed": [math.nan] * len(c.mean), "mean": math.nan}
+    last = cols[-1]
+    return {"epoch": int(c.epochs[last]), "per_seed": c.mean[:, last].round(4).tolist(),
+            "mean": float(np.nanmean(c.mean[:, last]))}
 
 
 def _mastered(runs: list[RunData], bounds: list[int]) -> dict[str, float]:

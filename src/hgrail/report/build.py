@@ -48,6 +48,12 @@ def _claim_cells(c: dict, fmt, threshold: float) -> list[str]:
     return [f"{c['claim']}: {c['text']}", c["against"], h, b, p, "yes" if c["holds"] else "no"]
 
 
+def _phase_end_cell(pe: dict) -> str:
+    if pe["epoch"] is None:  # a phase shorter than eval_every
+        return "-"
+    return f"{pe['mean']:.2f} ({min(pe['per_seed']):.2f}-{max(pe['per_seed']):.2f})"
+
+
 def summary_markdown(s: dict) -> str:
     """The tables of the report as Markdown."""
     systems = list(s["systems"])
@@ -80,9 +86,9 @@ def summary_markdown(s: dict) -> str:
     out += _table(["goal", *systems], rows)
     ends = s["systems"][systems[0]]["phase_end"]
     out += ["", "## Competence over the discoverable goals at the end of each phase (mean; min-max over seeds)", ""]
-    out += _table(["system", *(f"phase {k} (epoch {pe['epoch']})" for k, pe in enumerate(ends))],
-                  [[system, *(f"{pe['mean']:.2f} ({min(pe['per_seed']):.2f}-{max(pe['per_seed']):.2f})"
-                              for pe in s["systems"][system]["phase_end"])] for system in systems])
+    out += _table(["system", *(f"phase {k} (" + (f"epoch {pe['epoch']})" if pe["epoch"] is not None
+                                                 else "no evaluation)") for k, pe in enumerate(ends))],
+                  [[system, *(_phase_end_cell(pe) for pe in s["systems"][system]["phase_end"])] for system in systems])
     if s["changes"]:
         out += ["", f"## Epochs to recover to {s['threshold']} after the change at {s['changes'][0]}", ""]
         rows = []
