@@ -10,6 +10,7 @@ import argparse
 import os
 import signal
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -84,6 +85,10 @@ def _build_parser() -> argparse.ArgumentParser:
     ref.add_argument("--systems", default="icdl2022,hgrail", help="our systems to compare (default both)")
     ref.add_argument("--jobs", type=int, default=None)
     ref.add_argument("--checkpoint-every", type=int, default=50)
+    watch = sub.add_parser("watch", help="one line per run of a run, experiment or sweep folder, while it runs")
+    watch.add_argument("out", type=Path, help="the folder given to --out of run, reproduce or sweep")
+    watch.add_argument("--once", action="store_true", help="print one snapshot and exit (scripts, non-terminals)")
+    watch.add_argument("--interval", type=float, default=2.0, help="seconds between refreshes (default 2)")
     report = sub.add_parser("report", help="write DIR/report/ from the run folders of an experiment")
     report.add_argument("out", type=Path, help="the experiment folder")
 
@@ -150,7 +155,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, _interrupt)  # a batch scheduler's stop: as Ctrl-C, resumable
         handler = {"demo": _demo, "run": _run, "reproduce": _reproduce, "resume": _resume, "report": _report,
                    "compare-reference": _compare_reference, "scenario": _scenario, "sweep": _sweep,
-                   "render": _render}[args.command]
+                   "render": _render, "watch": _watch}[args.command]
         return handler(args)
     except (UsageError, ScenarioError, ConfigError, RuntimeError) as err:
         # RuntimeError covers ExperimentError and CheckpointError: problems of the folder, not bugs
@@ -463,6 +468,33 @@ def _report(args: argparse.Namespace) -> int:
     except FileNotFoundError as err:
         raise UsageError(str(err)) from None
     print(f"report: {folder}/report.html ({folder}/summary.md)")
+    return 0
+
+
+def _watch(args: argparse.Namespace) -> int:
+    from .watch import snapshot
+
+    if not args.interval > 0:
+        raise UsageError(f"--interval must be positive, got {args.interval}")
+    text, finished = snapshot(args.out)
+    if args.once or finished:
+        print(text)
+        return 0
+    if not sys.stdout.isatty():  # a log: a new snapshot every interval
+        while not finished:
+            print(text + "\n", flush=True)
+            time.sleep(args.interval)
+            text, finished = snapshot(args.out)
+        print(text)
+        return 0
+    from rich.live import Live
+    from rich.text import Text
+
+    with Live(Text(text), refresh_per_second=4) as live:
+        while not finished:
+            time.sleep(args.interval)
+            text, finished = snapshot(args.out)
+            live.update(Text(text))
     return 0
 
 
