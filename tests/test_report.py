@@ -16,7 +16,16 @@ from scipy import stats
 
 from hgrail.cli import main
 from hgrail.report.build import FIGURES
-from hgrail.report.metrics import bootstrap_band, first_at_least, mann_whitney_u, median_iqr
+from hgrail.report.metrics import bootstrap_band, first_at_least, median_iqr
+from hgrail.report.statistics import (
+    discovery_curve,
+    iqm,
+    iqm_band,
+    km_median,
+    logrank_p,
+    probability_of_improvement,
+    rank_test,
+)
 
 SYSTEMS, SEEDS, EPOCHS = ("hgrail", "rnd-gd"), (0, 1), 20
 
@@ -147,34 +156,59 @@ def test_summary_markdown_shows_the_phase_end_means(experiment, summary):
 
 
 # --- statistics -------------------------------------------------------------------------------------
-def test_mann_whitney_matches_scipy_on_tied_integer_samples():
+def test_rank_test_is_the_exact_mann_whitney_test():
+    """Without ties the exact permutation p equals scipy's exact Mann-Whitney p; with ties it is exact too."""
     rng = np.random.default_rng(20240604)
-    checked = 0
-    while checked < 300:
-        x = rng.integers(0, rng.integers(2, 8), rng.integers(1, 16))
-        y = rng.integers(0, rng.integers(2, 8), rng.integers(1, 16))
-        if np.unique(np.concatenate((x, y))).size < 2:
-            continue  # all values equal: no variance, scipy divides by zero
-        u, p = mann_whitney_u(x, y)
-        ref = stats.mannwhitneyu(x, y, method="asymptotic")
-        assert u == pytest.approx(ref.statistic, abs=1e-9), (x, y)
-        assert p == pytest.approx(ref.pvalue, rel=1e-9, abs=1e-12), (x, y)
-        checked += 1
+    for _ in range(20):
+        x, y = rng.permutation(14)[:rng.integers(2, 8)], rng.permutation(14)[7:] + 0.5
+        assert rank_test(x, y, rng) == pytest.approx(stats.mannwhitneyu(x, y, method="exact").pvalue, rel=1e-9)
+    # ties, by hand: x = [1, 1], y = [1, 2]; mid-ranks 2, 2 | 2, 4; the 6 splits give x's rank sums
+    # 4, 4, 6, 4, 6, 6 (observed 4, the lowest): P(<= 4) = 1/2, two-sided p = 2 * 1/2 = 1
+    assert rank_test([1, 1], [1, 2], rng) == pytest.approx(1.0)
+    # x = [0, 0, 0], y = [5, 5, 5]: the most extreme of the 20 splits, p = 2/20
+    assert rank_test([0, 0, 0], [5, 5, 5], rng) == pytest.approx(0.1)
+    assert rank_test([4, 4], [4], rng) == 1.0 and math.isnan(rank_test([], [1], rng))
+    big = rank_test(np.arange(30), np.arange(30) + 10.0, np.random.default_rng(0))  # Monte Carlo: C(60, 30) splits
+    assert big == pytest.approx(stats.mannwhitneyu(np.arange(30), np.arange(30) + 10.0).pvalue, abs=0.01)
 
 
-def test_mann_whitney_hand_computed():
-    # x = [1, 2, 2], y = [2, 3]: ranks 1, 3, 3 | 3, 5 -> U_x = 7 - 3*4/2 = 1; mu = 3;
-    # ties: one group of 3 -> sigma^2 = 3*2/12 * (6 - 24/(5*4)) = 2.4; z = (|1 - 3| - 0.5) / sqrt(2.4)
-    u, p = mann_whitney_u([1, 2, 2], [2, 3])
-    assert u == 1.0
-    assert p == pytest.approx(math.erfc(1.5 / math.sqrt(2.4) / math.sqrt(2)), rel=1e-12)
-    assert p == pytest.approx(0.3329, abs=1e-4)
-    # no ties: x all below y -> U_x = 0, sigma^2 = 3*2/12 * 6 = 3
-    u, p = mann_whitney_u([1, 2, 3], [4, 5])
-    assert u == 0.0
-    assert p == pytest.approx(math.erfc(2.5 / math.sqrt(3) / math.sqrt(2)), rel=1e-12)
-    assert mann_whitney_u([4, 4], [4]) == (4.0 - 3.0, 1.0)  # no variance: p = 1
-    assert all(math.isnan(v) for v in mann_whitney_u([], [1, 2]))
+def test_probability_of_improvement():
+    rng = np.random.default_rng(0)
+    # lower is better: pairs (1<2, 1<3, 2=2, 2<3) -> (3 + 0.5) / 4
+    pi, lo, hi = probability_of_improvement([1, 2], [2, 3], rng)
+    assert pi == pytest.approx(0.875) and 0 <= lo <= pi <= hi <= 1
+    assert probability_of_improvement([5, 6], [1, 2], rng)[0] == 0.0
+    assert probability_of_improvement([5, 6], [1, 2], rng, lower_is_better=False)[0] == 1.0
+    x, y = rng.normal(size=10), rng.normal(size=10)
+    u = stats.mannwhitneyu(y, x).statistic  # U counts the pairs where y > x (x better), ties one half
+    assert probability_of_improvement(x, y, rng)[0] == pytest.approx(u / 100)
+
+
+def test_iqm_band_is_stratified_over_goals():
+    rng = np.random.default_rng(1)
+    scores = rng.random((8, 3, 5))
+    scores[:, 2, :2] = np.nan  # goal 2 absent at the first two points
+    mid, low, high = iqm_band(scores, np.random.default_rng(0))
+    assert mid[0] == pytest.approx(stats.trim_mean(scores[:, :2, 0].ravel(), 0.25))
+    assert mid[4] == pytest.approx(stats.trim_mean(scores[:, :, 4].ravel(), 0.25))
+    assert np.all(low <= mid) and np.all(mid <= high)
+    assert iqm([0, 1, 2, 3, 4, 5, 6, 100]) == pytest.approx(3.5)  # the outlier is trimmed
+    np.testing.assert_array_equal(mid, iqm_band(scores, np.random.default_rng(0))[0])
+
+
+def test_discovery_curve_censors_the_never_found():
+    # 4 seeds: found at 100 and 300, two never (censored at 1500): the curve rises to 1/2 and stays
+    assert discovery_curve([100, None, 300, None], 1500) == ([0.0, 100.0, 300.0, 1500.0], [0.0, 0.25, 0.5, 0.5])
+    assert km_median([100, None, 300, None], 1500) == 300.0 and math.isnan(km_median([100, None, None], 1500))
+    assert discovery_curve([None, None], 1500) == ([0.0, 1500.0], [0.0, 0.0])
+
+
+def test_logrank_against_scipy_and_edge_cases():
+    x, y = [10, 20, None, None], [400, None, None, None]
+    ref = stats.logrank(stats.CensoredData(uncensored=[10, 20], right=[1500, 1500]),
+                        stats.CensoredData(uncensored=[400], right=[1500] * 3))
+    assert logrank_p(x, y, 1500) == pytest.approx(ref.pvalue)
+    assert math.isnan(logrank_p([None], [None], 1500)) and logrank_p([7, 7], [7, 7], 1500) == 1.0
 
 
 def test_bootstrap_band():

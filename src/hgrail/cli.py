@@ -448,7 +448,7 @@ def _compare_reference(args: argparse.Namespace) -> int:
     try:
         from .report.compare import compare
     except ImportError as err:
-        raise UsageError(f"the comparison needs matplotlib ({err.name} missing); "
+        raise UsageError(f"the comparison needs matplotlib and scipy ({err.name} missing); "
                          "install the extra: pip install 'hgrail[report]'") from None
     print(f"comparison: {compare(args.out)}")
     return 0
@@ -458,7 +458,7 @@ def _report(args: argparse.Namespace) -> int:
     try:
         from .report.build import build_report
     except ImportError as err:
-        raise UsageError(f"the report needs matplotlib ({err.name} missing); "
+        raise UsageError(f"the report needs matplotlib and scipy ({err.name} missing); "
                          "install the extra: pip install 'hgrail[report]'") from None
     from .experiment.sweep import SWEEP_FILE
     from .report.sweep import build_sweep_report

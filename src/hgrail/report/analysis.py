@@ -12,7 +12,8 @@ from numpy.typing import NDArray
 from ..scenarios import Scenario
 from ..scenarios.formula import names
 from .load import Experiment, RunData
-from .metrics import first_at_least, forgetting, mann_whitney_u, median_iqr
+from .metrics import first_at_least, forgetting, median_iqr
+from .statistics import discovery_curve, iqm_band, km_median, logrank_p, probability_of_improvement, rank_test
 
 __all__ = ["SystemCurves", "curves", "discovery_epochs", "change_epochs", "deep_goals", "analyse"]
 
@@ -74,10 +75,6 @@ def deep_goals(scenario: Scenario) -> list[str]:
     return out
 
 
-def _test(a: list[float], b: list[float]) -> float:
-    return mann_whitney_u(a, b)[1] if len(a) and len(b) else math.nan
-
-
 def analyse(experiment: Experiment) -> dict:
     """Every number of the report, as plain data (``summary.json``)."""
     scenario = experiment.scenario
@@ -87,6 +84,7 @@ def analyse(experiment: Experiment) -> dict:
     changes = change_epochs(first)
     bounds = [0, *changes, n_epochs + 1]
     never = n_epochs + 1  # an undiscovered goal ranks after every discovery
+    rng = np.random.default_rng(0)  # the bootstraps and Monte Carlo tests: the same report every time
     systems: dict[str, dict] = {}
     for system, runs in experiment.runs.items():
         c = curves(runs, goals)
@@ -99,8 +97,8 @@ def analyse(experiment: Experiment) -> dict:
             "seeds": [r.seed for r in runs],
             "eval_epochs": c.epochs.tolist(),
             "competence_per_seed": np.round(c.mean, 4).tolist(),
-            "discovery": {g: {"per_seed": v, "n": sum(x is not None for x in v),
-                              "median_iqr": median_iqr([x for x in v if x is not None])} for g, v in disc.items()},
+            "discovery": {g: _discovery(v, n_epochs) for g, v in disc.items()},
+            "iqm": _iqm(c, goals, rng),
             "phase_end": phase_end,
             "first_high": first_high,
             "auc_phase0": np.nanmean(c.mean[:, phase0], axis=1).round(4).tolist(),
@@ -114,7 +112,32 @@ def analyse(experiment: Experiment) -> dict:
         }
     return {"scenario": scenario.name, "epochs": n_epochs, "changes": changes, "goals": goals,
             "deep_goals": deep_goals(scenario), "threshold": THRESHOLD, "systems": systems,
-            "claims": _claims(systems, deep_goals(scenario), never), "unfinished": experiment.unfinished}
+            "claims": _claims(systems, deep_goals(scenario), never, rng), "logrank": _logrank(systems, goals, n_epochs),
+            "unfinished": experiment.unfinished}
+
+
+def _discovery(found: list[int | None], end: int) -> dict:
+    """Discovery epochs of one goal over seeds: as observed, and as censored data (Kaplan-Meier)."""
+    epochs, share = discovery_curve(found, end)
+    return {"per_seed": found, "n": sum(x is not None for x in found),
+            "median_iqr": median_iqr([x for x in found if x is not None]),
+            "km_median": km_median(found, end), "km": {"epochs": epochs, "share": share}}
+
+
+def _iqm(c: SystemCurves, goals: list[str], rng: np.random.Generator) -> dict[str, list[float]]:
+    """Fig. 3a as rliable draws it: IQM over seeds x goals, 95% stratified-bootstrap CI (goals are the strata)."""
+    scores = np.stack([c.per_goal[g] for g in goals], axis=1)  # (n_seeds, n_goals, n_points)
+    mid, low, high = iqm_band(scores, rng)
+    return {"iqm": mid.round(4).tolist(), "low": low.round(4).tolist(), "high": high.round(4).tolist()}
+
+
+def _logrank(systems: dict[str, dict], goals: list[str], end: int) -> dict[str, dict[str, float]]:
+    """Per goal, the log-rank p-value of H-GRAIL's discovery epochs against each baseline's."""
+    if "hgrail" not in systems:
+        return {}
+    h = systems["hgrail"]["discovery"]
+    return {g: {other: logrank_p(h[g]["per_seed"], o["discovery"][g]["per_seed"], end)
+                for other, o in systems.items() if other != "hgrail"} for g in goals}
 
 
 def _phase_end(c: SystemCurves, bounds: list[int], k: int) -> dict:
@@ -179,8 +202,11 @@ def _curricula(runs: list[RunData], bounds: list[int]) -> list[dict[str, list]]:
     return out
 
 
-def _claims(systems: dict[str, dict], deep: list[str], never: int) -> list[dict]:
-    """The three claims of SPEC §8, H-GRAIL against each baseline, with two-sided Mann-Whitney p-values."""
+def _claims(systems: dict[str, dict], deep: list[str], never: int, rng: np.random.Generator) -> list[dict]:
+    """The three claims of SPEC §8, H-GRAIL against each baseline: each with its probability of improvement
+    (95% bootstrap CI) and a two-sided p-value. Claims 1-2 (epochs to reach 0.8; "never" ties last, as a
+    common censoring time) use the exact permutation Mann-Whitney test; claim 3 (discovery epochs,
+    censored at the run's end) the log-rank test, and compares Kaplan-Meier medians."""
     if "hgrail" not in systems:
         return []
     h = systems["hgrail"]
@@ -190,35 +216,38 @@ def _claims(systems: dict[str, dict], deep: list[str], never: int) -> list[dict]
         if other == "hgrail":
             continue
         high_h, high_o = nan_to(h["first_high"]), nan_to(o["first_high"])
-        auc_p = _test(h["auc_phase0"], o["auc_phase0"])
+        p = rank_test(high_h, high_o, rng)
         claims.append({
-            "claim": 1, "against": other, "text": "reaches high competence sooner",
+            "claim": 1, "against": other, "text": "reaches high competence sooner", "test": "permutation",
             "hgrail": {"first_high_median": float(np.median(high_h)), "reached": sum(x < never for x in high_h),
                        "auc_phase0_mean": float(np.mean(h["auc_phase0"]))},
             "baseline": {"first_high_median": float(np.median(high_o)), "reached": sum(x < never for x in high_o),
                          "auc_phase0_mean": float(np.mean(o["auc_phase0"]))},
-            "p_first_high": _test(high_h, high_o), "p_auc": auc_p,
-            "holds": bool(np.median(high_h) < np.median(high_o) and _test(high_h, high_o) < 0.05),
+            "pi": list(probability_of_improvement(high_h, high_o, rng)), "p": p,
+            "p_auc": rank_test(h["auc_phase0"], o["auc_phase0"], rng),
+            "holds": bool(np.median(high_h) < np.median(high_o) and p < 0.05),
         })
         if h["recovery"]:
             rec_h, rec_o = nan_to(h["recovery"]), nan_to(o["recovery"])
+            p = rank_test(rec_h, rec_o, rng)
             claims.append({
-                "claim": 2, "against": other, "text": "recovers sooner after the change",
+                "claim": 2, "against": other, "text": "recovers sooner after the change", "test": "permutation",
                 "hgrail": {"recovery_median": float(np.median(rec_h)),
                            "recovered": sum(not math.isnan(x) for x in h["recovery"])},
                 "baseline": {"recovery_median": float(np.median(rec_o)),
                              "recovered": sum(not math.isnan(x) for x in o["recovery"])},
-                "p": _test(rec_h, rec_o),
-                "holds": bool(np.median(rec_h) < np.median(rec_o) and _test(rec_h, rec_o) < 0.05),
+                "pi": list(probability_of_improvement(rec_h, rec_o, rng)), "p": p,
+                "holds": bool(np.median(rec_h) < np.median(rec_o) and p < 0.05),
             })
         for g in deep:
-            d_h = [never if x is None else x for x in h["discovery"][g]["per_seed"]]
-            d_o = [never if x is None else x for x in o["discovery"][g]["per_seed"]]
-            p = _test(d_h, d_o)
+            d_h, d_o = h["discovery"][g], o["discovery"][g]
+            p = logrank_p(d_h["per_seed"], d_o["per_seed"], never - 1)
+            med_h, med_o = (math.inf if math.isnan(d["km_median"]) else d["km_median"] for d in (d_h, d_o))
             claims.append({
-                "claim": 3, "against": other, "goal": g, "text": f"discovers {g} earlier",
-                "hgrail": {"median": float(np.median(d_h)), "n": h["discovery"][g]["n"]},
-                "baseline": {"median": float(np.median(d_o)), "n": o["discovery"][g]["n"]},
-                "p": p, "holds": bool(np.median(d_h) < np.median(d_o) and p < 0.05),
+                "claim": 3, "against": other, "goal": g, "text": f"discovers {g} earlier", "test": "log-rank",
+                "hgrail": {"km_median": d_h["km_median"], "n": d_h["n"]},
+                "baseline": {"km_median": d_o["km_median"], "n": d_o["n"]},
+                "pi": list(probability_of_improvement(nan_to(d_h["per_seed"]), nan_to(d_o["per_seed"]), rng)),
+                "p": p, "holds": bool(med_h < med_o and p < 0.05),
             })
     return claims

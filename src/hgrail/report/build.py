@@ -14,7 +14,15 @@ import numpy as np
 
 from ..experiment.storage import atomic_write
 from .analysis import analyse, curves
-from .figures import competence_figure, curricula_figure, discovery_figure, motivation_figure, per_goal_figure
+from .figures import (
+    competence_figure,
+    curricula_figure,
+    discovery_figure,
+    discovery_km_figure,
+    iqm_figure,
+    motivation_figure,
+    per_goal_figure,
+)
 from .load import load_experiment
 
 __all__ = ["build_report", "summary_markdown", "write_report"]
@@ -38,14 +46,37 @@ def _claim_cells(c: dict, fmt, threshold: float) -> list[str]:
     if c["claim"] == 1:
         h, b = (f"first >= {threshold}: {fmt(c[k]['first_high_median'])} ({c[k]['reached']} reached); "
                 f"phase-0 mean {c[k]['auc_phase0_mean']:.2f}" for k in ("hgrail", "baseline"))
-        p = f"{_p(c['p_first_high'])} (mean: {_p(c['p_auc'])})"
     elif c["claim"] == 2:
         h, b = (f"{fmt(c[k]['recovery_median'])} ({c[k]['recovered']} recovered)" for k in ("hgrail", "baseline"))
-        p = _p(c["p"])
     else:
-        h, b = (f"median {fmt(c[k]['median'])} ({c[k]['n']} found)" for k in ("hgrail", "baseline"))
-        p = _p(c["p"])
-    return [f"{c['claim']}: {c['text']}", c["against"], h, b, p, "yes" if c["holds"] else "no"]
+        h, b = (f"KM median {fmt(c[k]['km_median'])} ({c[k]['n']} found)" for k in ("hgrail", "baseline"))
+    pi, lo, hi = c["pi"]
+    return [f"{c['claim']}: {c['text']}", c["against"], h, b, f"{pi:.2f} [{lo:.2f}, {hi:.2f}]", _p(c["p"]),
+            c["test"], "yes" if c["holds"] else "no"]
+
+
+def _claims_section(s: dict, fmt) -> list[str]:
+    out = ["## The claims of SPEC §8 (H-GRAIL vs each baseline)", ""]
+    out += _table(["claim", "against", "H-GRAIL", "baseline", "P(H-GRAIL better) [95% CI]", "p", "test", "holds"],
+                  [_claim_cells(c, fmt, s["threshold"]) for c in s["claims"]])
+    auc = "; ".join(f"{c['against']} p = {_p(c['p_auc'])}" for c in s["claims"] if c["claim"] == 1)
+    return out + ["",
+                  "P(H-GRAIL better): the probability that a random H-GRAIL seed does better (sooner) than a random "
+                  "baseline seed, ties counting one half, with a 95% percentile-bootstrap CI (Agarwal et al. 2021). "
+                  "p: two-sided; permutation = exact permutation Mann-Whitney test on mid-ranks (epochs never "
+                  f"reached tie last, as {s['epochs'] + 1}); log-rank = discovery epochs as censored data (never "
+                  f"discovered: censored at {s['epochs']}), medians from Kaplan-Meier. Mean competence in phase 0, "
+                  f"permutation test: {auc}.", ""]
+
+
+def _discovery_km_section(s: dict, fmt) -> list[str]:
+    systems = list(s["systems"])
+    others = [x for x in systems if x != "hgrail"]
+    header = ["goal", *(f"{x} KM median" for x in systems), *(f"log-rank p vs {x}" for x in others if s["logrank"])]
+    rows = [[g, *(fmt(s["systems"][x]["discovery"][g]["km_median"]) for x in systems),
+             *(_p(s["logrank"][g][x]) for x in others if s["logrank"])] for g in s["goals"]]
+    return ["## Discovery as censored data (Kaplan-Meier median epoch; -: fewer than half of the seeds found it)", "",
+            *_table(header, rows), ""]
 
 
 def _phase_end_cell(pe: dict) -> str:
@@ -70,10 +101,7 @@ def summary_markdown(s: dict) -> str:
     if s["unfinished"]:
         out += [f"Unfinished runs (not included): {', '.join(s['unfinished'])}", ""]
     if s["claims"]:
-        out += ["## The claims of SPEC §8 (H-GRAIL vs each baseline, two-sided Mann-Whitney)", ""]
-        out += _table(["claim", "against", "H-GRAIL", "baseline", "p", "holds"],
-                      [_claim_cells(c, fmt, s["threshold"]) for c in s["claims"]])
-        out += ["", f"Epochs never reached count as {s['epochs'] + 1} (ranked last).", ""]
+        out += _claims_section(s, fmt)
     out += ["## Discovery epochs (median [IQR], discovered/seeds)", ""]
     rows = []
     for g in s["goals"]:
@@ -84,6 +112,7 @@ def summary_markdown(s: dict) -> str:
             cells.append(f"{fmt(med)} [{fmt(q1)}-{fmt(q3)}] ({d['n']}/{len(d['per_seed'])})")
         rows.append(cells)
     out += _table(["goal", *systems], rows)
+    out += ["", *_discovery_km_section(s, fmt)]
     ends = s["systems"][systems[0]]["phase_end"]
     out += ["", "## Competence over the discoverable goals at the end of each phase (mean; min-max over seeds)", ""]
     out += _table(["system", *(f"phase {k} (" + (f"epoch {pe['epoch']})" if pe["epoch"] is not None
@@ -118,8 +147,10 @@ def summary_markdown(s: dict) -> str:
 
 FIGURES = {
     "fig3a_competence": "Fig. 3a: competence over the discoverable goals",
+    "fig3a_iqm": "Fig. 3a as IQM over seeds x goals, 95% stratified-bootstrap CI",
     "competence_per_goal": "Competence per goal",
     "fig3b_discovery": "Fig. 3b: discovery epochs",
+    "discovery_km": "Cumulative discovery per goal (Kaplan-Meier; never-discovered seeds censored at the end)",
     "curricula": "Learned curricula at the end of each phase",
     "motivation": "Motivation choices and sub-goal temperatures",
 }
@@ -135,8 +166,10 @@ def build_report(folder: Path) -> Path:
     per_goal = {system: curves(runs, goals).per_goal for system, runs in experiment.runs.items()}
     figures = {
         "fig3a_competence": competence_figure(summary),
+        "fig3a_iqm": iqm_figure(summary),
         "competence_per_goal": per_goal_figure(summary, per_goal),
         "fig3b_discovery": discovery_figure(summary),
+        "discovery_km": discovery_km_figure(summary),
         "curricula": curricula_figure(summary, experiment.scenario),
         "motivation": motivation_figure(summary),
     }

@@ -14,7 +14,8 @@ from matplotlib.figure import Figure  # noqa: E402
 from ..scenarios import Scenario  # noqa: E402
 from .metrics import bootstrap_band  # noqa: E402
 
-__all__ = ["competence_figure", "per_goal_figure", "discovery_figure", "curricula_figure", "motivation_figure"]
+__all__ = ["competence_figure", "iqm_figure", "per_goal_figure", "discovery_figure", "discovery_km_figure",
+           "curricula_figure", "motivation_figure"]
 
 COLORS = {"hgrail": "#1b7837", "s-gd": "#2166ac", "rnd-gd": "#b2182b"}
 
@@ -43,6 +44,48 @@ def competence_figure(summary: dict) -> Figure:
     ax.set(xlabel="epoch", ylabel="competence over discoverable goals", ylim=(0, 1.08),
            title=f"{summary['scenario']}: mean over seeds, 95% bootstrap band")
     ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def iqm_figure(summary: dict) -> Figure:
+    """Fig. 3a as rliable draws it: IQM over seeds x goals, 95% stratified-bootstrap CI, one line per system."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i, (system, s) in enumerate(summary["systems"].items()):
+        x, band = np.array(s["eval_epochs"]), s["iqm"]
+        ax.plot(x, band["iqm"], color=_color(system, i), label=f"{system} (n={len(s['seeds'])})")
+        ax.fill_between(x, band["low"], band["high"], color=_color(system, i), alpha=0.2, linewidth=0)
+    _mark_changes(ax, summary["changes"])
+    ax.axhline(summary["threshold"], color="0.7", linewidth=0.8)
+    ax.set(xlabel="epoch", ylabel="IQM of test scores (seeds x goals)", ylim=(0, 1.08),
+           title=f"{summary['scenario']}: IQM, 95% stratified-bootstrap CI")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def discovery_km_figure(summary: dict) -> Figure:
+    """Cumulative discovery (Kaplan-Meier) of every goal, one step curve per system, log-rank p in the title."""
+    goals = summary["goals"]
+    cols = min(3, len(goals))
+    rows = math.ceil(len(goals) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.5 * rows), sharex=True, sharey=True, squeeze=False)
+    for ax, goal in zip(axes.flat, goals):
+        for i, (system, s) in enumerate(summary["systems"].items()):
+            km = s["discovery"][goal]["km"]
+            ax.step(km["epochs"] + [summary["epochs"]], km["share"] + km["share"][-1:], where="post",
+                    color=_color(system, i), label=system, linewidth=1.2)
+        for c in summary["changes"]:
+            ax.axvline(c, color="0.4", linestyle="--", linewidth=1)
+        tests = summary.get("logrank", {}).get(goal, {})
+        ps = ", ".join(f"{o}: {p:.2g}" for o, p in tests.items() if p is not None and not math.isnan(p))
+        ax.set_title(goal + (f"  (log-rank p {ps})" if ps else ""), fontsize=8)
+        ax.set_ylim(0, 1.05)
+    for ax in axes.flat[len(goals):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7, loc="upper left")
+    fig.supxlabel("epoch")
+    fig.supylabel("share of seeds that discovered it")
     fig.tight_layout()
     return fig
 

@@ -1,4 +1,4 @@
-"""Pure statistics of the report: bootstrap bands, the Mann-Whitney test, recovery times.
+"""Pure statistics of the report: bootstrap bands, recovery times, forgetting (the tests: ``statistics.py``).
 
 Shapes follow rliable's convention: a score matrix is ``(n_seeds, n_points)``.
 """
@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["bootstrap_band", "mann_whitney_u", "first_at_least", "median_iqr", "forgetting"]
+__all__ = ["bootstrap_band", "first_at_least", "median_iqr", "forgetting"]
 
 
 def bootstrap_band(scores: ArrayLike, rng: np.random.Generator, n_boot: int = 2000,
@@ -32,44 +32,6 @@ def bootstrap_band(scores: ArrayLike, rng: np.random.Generator, n_boot: int = 20
     means = x[idx].mean(axis=1)  # (n_boot, n_points)
     alpha = (1.0 - level) / 2.0
     return x.mean(axis=0), np.quantile(means, alpha, axis=0), np.quantile(means, 1.0 - alpha, axis=0)
-
-
-def _ranks(values: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Ranks from 1, ties sharing their mean rank."""
-    order = np.argsort(values, kind="mergesort")
-    ranks = np.empty(len(values))
-    sorted_v = values[order]
-    i = 0
-    while i < len(values):
-        j = i
-        while j + 1 < len(values) and sorted_v[j + 1] == sorted_v[i]:
-            j += 1
-        ranks[order[i:j + 1]] = (i + j) / 2.0 + 1.0
-        i = j + 1
-    return ranks
-
-
-def mann_whitney_u(x: ArrayLike, y: ArrayLike) -> tuple[float, float]:
-    """Two-sided Mann-Whitney U test, normal approximation with tie and continuity corrections.
-
-    Returns ``(U of x, p-value)``; equals ``scipy.stats.mannwhitneyu(x, y, method="asymptotic")``.
-    """
-    a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
-    n1, n2 = len(a), len(b)
-    if n1 == 0 or n2 == 0:
-        return math.nan, math.nan
-    ranks = _ranks(np.concatenate((a, b)))
-    u1 = ranks[:n1].sum() - n1 * (n1 + 1) / 2.0
-    n = n1 + n2
-    _, counts = np.unique(np.concatenate((a, b)), return_counts=True)
-    tie = (counts**3 - counts).sum()
-    sigma = math.sqrt(n1 * n2 / 12.0 * ((n + 1) - tie / (n * (n - 1))))
-    if sigma == 0:
-        return float(u1), 1.0
-    mu = n1 * n2 / 2.0
-    z = (abs(u1 - mu) - 0.5) / sigma
-    p = math.erfc(max(z, 0.0) / math.sqrt(2.0))
-    return float(u1), min(1.0, p)
 
 
 def first_at_least(epochs: ArrayLike, values: ArrayLike, threshold: float, start: int) -> float:
