@@ -51,6 +51,7 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="override a config field, e.g. --set agent.experts.n_candidates=30 (repeatable)")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    _tensorboard_option(run)
 
     rep = sub.add_parser("reproduce", help="the paper's protocol: systems x seeds in parallel, then the report")
     rep.add_argument("--out", type=Path, required=True, help="experiment folder (re-run the command to resume)")
@@ -138,7 +139,13 @@ def _interrupt(signum: int, frame) -> None:
     raise KeyboardInterrupt
 
 
+def _tensorboard_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--tensorboard", action="store_true",
+                        help="also write TensorBoard event files in each run folder (the extra hgrail[tensorboard])")
+
+
 def _backend_options(parser: argparse.ArgumentParser) -> None:
+    _tensorboard_option(parser)
     parser.add_argument("--backend", default="local", choices=["local", "ray"],
                         help="local: worker processes here (default); ray: tasks on a Ray cluster")
     parser.add_argument("--address", default=None,
@@ -260,12 +267,15 @@ def _run(args: argparse.Namespace) -> int:
     from .experiment.driver import Run, run_to_end
     from .experiment.live import LIVE_FILE, LiveLog
     from .experiment.storage import make_writable_folder, write_run
+    from .experiment.tensorboard import TensorBoardLog, require_tensorboard
 
     config = experiment_config(args)
     out: Path = args.out
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not args.overwrite:
         raise UsageError(f"{out} already holds files; choose another --out or pass --overwrite")
     run = Run(config)  # what only the env and the agent can check fails here, before anything is written
+    if args.tensorboard:
+        require_tensorboard()
     try:  # fail now, not after the whole run has been computed
         make_writable_folder(out)
     except OSError as err:
@@ -281,7 +291,8 @@ def _run(args: argparse.Namespace) -> int:
                 f"{p['discovery_share']:.2f}  competence {p['competence']:.2f}")
         print(f"\r{line}" if live else line, end="" if live else "\n", file=sys.stderr, flush=True)
 
-    result = run_to_end(run, progress, [LiveLog(out / LIVE_FILE, run, fresh=True)])
+    observers = [LiveLog(out / LIVE_FILE, run, fresh=True), *([TensorBoardLog(out, run)] if args.tensorboard else [])]
+    result = run_to_end(run, progress, observers)
     if live and not args.quiet:
         print(file=sys.stderr)
     write_run(out, config, result, load_scenario(config.scenario).text)
@@ -343,11 +354,10 @@ def _plan(args: argparse.Namespace):
         seeds, epochs = seeds[:3], epochs or 300
     if epochs is not None and epochs <= 0:
         raise UsageError(f"--epochs must be positive, got {epochs}")
-    scenario = load_scenario(args.scenario)
+    load_scenario(args.scenario)  # the scenario's own message first
     systems = tuple(s.strip() for s in args.systems.split(",") if s.strip())
     plan = Plan(args.scenario, systems, seeds, epochs or 0, _overrides(args.set))
     plan.configs()  # validates systems and overrides before anything is written
-    _note_schedule(scenario, epochs or 0)
     return plan
 
 
@@ -370,8 +380,13 @@ def _backend(args: argparse.Namespace):
 
     if args.checkpoint_every <= 0 or (args.jobs is not None and args.jobs <= 0):
         raise UsageError("--checkpoint-every and --jobs must be positive")
+    tensorboard = getattr(args, "tensorboard", False)
+    if tensorboard:  # a missing extra fails before any folder is written
+        from .experiment.tensorboard import require_tensorboard
+
+        require_tensorboard()
     return make_backend(getattr(args, "backend", "local"), args.jobs or default_jobs(),
-                        getattr(args, "address", None))
+                        getattr(args, "address", None), tensorboard)
 
 
 def _where(args: argparse.Namespace, backend) -> str:
@@ -385,6 +400,7 @@ def _execute(args: argparse.Namespace, plan, report: bool) -> int:
 
     backend = _backend(args)
     prepare_folder(args.out, plan)
+    _note_schedule(load_scenario(plan.scenario), plan.epochs)
     n = len(plan.systems) * len(plan.seeds)
     print(f"{n} runs ({', '.join(plan.systems)} x {len(plan.seeds)} seeds) on {plan.scenario}, "
           f"{_where(args, backend)}; interrupt with Ctrl-C and resume with: hgrail resume {args.out}", file=sys.stderr)

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from ..config import ExperimentConfig
-from .reproduce import ExperimentError, execute
+from .reproduce import ExperimentError, execute, execute_with_tensorboard
 
 __all__ = ["Task", "Backend", "LocalBackend", "RayBackend", "make_backend", "BACKENDS"]
 
@@ -224,12 +224,14 @@ def import_ray(private_cluster: bool = True) -> Any:
 BACKENDS = ("local", "ray")
 
 
-def make_backend(name: str, jobs: int, address: str | None = None) -> Backend:
-    """The backend called ``name``; ``address`` only applies to Ray."""
+def make_backend(name: str, jobs: int, address: str | None = None, tensorboard: bool = False) -> Backend:
+    """The backend called ``name``; ``address`` only applies to Ray; ``tensorboard``: every run also writes
+    TensorBoard event files."""
+    task = execute_with_tensorboard if tensorboard else execute
     if name == "local":
         if address:
             raise ExperimentError("--address needs --backend ray")
-        return LocalBackend(jobs)
+        return LocalBackend(jobs, task=task)
     if name == "ray":
-        return RayBackend(jobs, address)
+        return RayBackend(jobs, address, task=task)
     raise ExperimentError(f"unknown backend {name!r}; use one of {', '.join(BACKENDS)}")

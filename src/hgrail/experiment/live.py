@@ -30,9 +30,32 @@ from typing import Any
 
 from .driver import Run
 
-__all__ = ["LIVE_FILE", "LiveLog", "LiveRun", "read_live"]
+__all__ = ["LIVE_FILE", "RunRecords", "LiveLog", "LiveRun", "read_live"]
 
 LIVE_FILE = "live.jsonl"
+
+
+class RunRecords:
+    """The rows a :class:`Run` recorded since the last call, as live records (evaluations before the epoch
+    that follows them, as the run computed them)."""
+
+    def __init__(self, run: Run) -> None:
+        self.n_epochs, self.n_evaluations = len(run.result.epochs), len(run.result.evaluation)
+
+    def new(self, run: Run) -> list[dict[str, Any]]:
+        result, out = run.result, []
+        fresh = result.evaluation[self.n_evaluations:]
+        for epoch in sorted({r["epoch"] for r in fresh}):
+            rows = [r for r in fresh if r["epoch"] == epoch]
+            scores = {r["goal"]: r["score"] for r in rows}
+            out.append({"kind": "evaluation", "epoch": epoch, "phase": rows[0]["phase"], "scores": scores,
+                        "competence": sum(scores.values()) / len(scores)})
+        found = len(set(result.goal_map.values()))
+        for row in result.epochs[self.n_epochs:]:
+            fields = {k: _finite(row[k]) for k in _EPOCH_FIELDS}
+            out.append({"kind": "epoch", **fields, "goals": len(run.agent.grm), "found": found})
+        self.n_epochs, self.n_evaluations = len(result.epochs), len(result.evaluation)
+        return out
 
 
 class LiveLog:
@@ -41,7 +64,7 @@ class LiveLog:
     def __init__(self, path: Path, run: Run, fresh: bool = False) -> None:
         flags = os.O_WRONLY | os.O_CREAT | os.O_APPEND | (os.O_TRUNC if fresh else 0)
         self.fd = os.open(path, flags, 0o644)
-        self.n_epochs, self.n_evaluations = len(run.result.epochs), len(run.result.evaluation)
+        self.records = RunRecords(run)
         config = run.config
         self._write({"kind": "start", "epoch": run.epoch, "epochs": run.epochs, "system": config.system,
                      "seed": config.seed, "scenario": run.scenario.name,
@@ -53,18 +76,8 @@ class LiveLog:
 
     def observe(self, run: Run) -> None:
         """Write the evaluation and epoch rows recorded since the last call."""
-        result = run.result
-        new = result.evaluation[self.n_evaluations:]
-        for epoch in sorted({r["epoch"] for r in new}):
-            rows = [r for r in new if r["epoch"] == epoch]
-            scores = {r["goal"]: r["score"] for r in rows}
-            self._write({"kind": "evaluation", "epoch": epoch, "phase": rows[0]["phase"], "scores": scores,
-                         "competence": sum(scores.values()) / len(scores)})
-        found = len(set(result.goal_map.values()))
-        for row in result.epochs[self.n_epochs:]:
-            fields = {k: _finite(row[k]) for k in _EPOCH_FIELDS}
-            self._write({"kind": "epoch", **fields, "goals": len(run.agent.grm), "found": found})
-        self.n_epochs, self.n_evaluations = len(result.epochs), len(result.evaluation)
+        for record in self.records.new(run):
+            self._write(record)
 
     def close(self, run: Run) -> None:
         if run.done:

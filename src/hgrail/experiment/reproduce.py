@@ -33,7 +33,7 @@ if TYPE_CHECKING:  # backends imports this module
     from .backends import Backend, Task
 
 __all__ = ["Plan", "ExperimentError", "claim_folder", "prepare_folder", "run_plan", "run_tasks", "run_folder",
-           "execute"]
+           "execute", "execute_with_tensorboard"]
 
 PLAN_FILE = "experiment.json"
 
@@ -120,11 +120,12 @@ def is_finished(folder: Path, config: ExperimentConfig) -> bool:
 
 
 def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progress: Any = None,
-            key: Any = None) -> str:
+            key: Any = None, tensorboard: bool = False) -> str:
     """Run (or resume) one run to its end; the body of a worker process.
 
     ``progress`` (a queue) receives ``(key, Run.progress())`` at most twice a second. The run's live file
-    (:mod:`~hgrail.experiment.live`) gets a line per epoch and per evaluation as they happen.
+    (:mod:`~hgrail.experiment.live`) gets a line per epoch and per evaluation as they happen, and with
+    ``tensorboard`` its folder gets TensorBoard event files.
     """
     if is_finished(folder, config):
         return "skipped"
@@ -133,6 +134,10 @@ def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progr
     run = load_checkpoint(checkpoint, config) if checkpoint.exists() else Run(config)
     resumed = run.epoch > 0
     observers: list[RunObserver] = [LiveLog(folder / LIVE_FILE, run), _Checkpoints(checkpoint, checkpoint_every)]
+    if tensorboard:
+        from .tensorboard import TensorBoardLog
+
+        observers.append(TensorBoardLog(folder, run))
     if progress is not None:  # at once: the backend learns that this run has started
         progress.put((key, run.progress()))
         observers.append(_Progress(progress, key))
@@ -140,6 +145,12 @@ def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progr
     write_run(folder, config, run.result, run.scenario.text)
     checkpoint.unlink(missing_ok=True)
     return "resumed" if resumed else "ran"
+
+
+def execute_with_tensorboard(config: ExperimentConfig, folder: Path, checkpoint_every: int, progress: Any = None,
+                             key: Any = None) -> str:
+    """:func:`execute` with TensorBoard event files: a plain function, as Ray's tasks must be."""
+    return execute(config, folder, checkpoint_every, progress, key, tensorboard=True)
 
 
 class _Checkpoints:
