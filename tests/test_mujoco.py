@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 
 import numpy as np
@@ -272,3 +273,26 @@ def test_exact_model_needs_an_env_that_has_one(capsys, tmp_path):
                  "--out", str(tmp_path / "unused")])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "agent.world_model=learned" in err
+
+
+def test_render_clip_writes_gif_and_mp4(capsys, tmp_path):
+    """Issue 14, item 6: the MP4 (ffmpeg shipped by imageio-ffmpeg) holds every frame of the scripted epoch."""
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    from PIL import Image
+
+    assert main(["render", "--clip", "--out", str(tmp_path / "clip.gif")]) == 0
+    out = capsys.readouterr().out
+    steps = int(out.split(": ")[1].split()[0])
+    assert f"{tmp_path / 'clip.gif'} and {tmp_path / 'clip.mp4'}" in out and steps > 20
+    decoded = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-i", str(tmp_path / "clip.mp4"),
+                              "-f", "rawvideo", "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(tmp_path / "clip.mp4")], capture_output=True,
+                           text=True).stderr
+    assert "Video: h264" in probe and "448x192" in probe, probe
+    frames = np.frombuffer(decoded, np.uint8).reshape(-1, 192, 448, 3)
+    assert len(frames) == steps
+    with Image.open(tmp_path / "clip.gif") as gif:
+        first = np.asarray(gif.convert("RGB"), dtype=np.int16)
+    assert first.shape == frames[0].shape
+    assert np.abs(first - frames[0]).mean() < 8  # the same picture, up to the GIF's palette and H.264's loss
+    assert not list(tmp_path.glob("*.tmp*"))

@@ -127,11 +127,12 @@ def _seed(text: str) -> int:
 def _add_render(sub: argparse._SubParsersAction) -> None:
     ren = sub.add_parser("render", help="pictures of the MuJoCo world (hgrail/UR5eTabletop-v0): a PNG or a GIF clip")
     ren.add_argument("--scenario", default="rldm2025-tabletop-mujoco", help="built-in name or TOML path (tabletop)")
-    ren.add_argument("--out", type=Path, required=True, help="PNG file to write (a GIF with --clip)")
+    ren.add_argument("--out", type=Path, required=True,
+                     help="PNG file to write (with --clip: a GIF and an MP4 of that name)")
     ren.add_argument("--phase", type=int, default=0, help="phase of the schedule (default 0)")
     ren.add_argument("--view", default="perspective", choices=["top", "perspective"],
                      help="top: the agent's 64x64 camera, upscaled 8x; perspective: 640x480 with the robot")
-    ren.add_argument("--clip", action="store_true", help="write a GIF of one scripted epoch instead")
+    ren.add_argument("--clip", action="store_true", help="write a GIF and an MP4 of one scripted epoch instead")
     ren.add_argument("--seed", type=_seed, default=0)
 
 
@@ -523,8 +524,11 @@ def _render(args: argparse.Namespace) -> int:
         raise UsageError(f"render needs a tabletop scenario and a phase in 0..{len(scenario.phases) - 1}")
     env = make_render_env(scenario, args.phase, args.seed)
     if args.clip:
-        out, events, frames = save_clip(env, args.out)
-        print(f"{out}: {frames} steps of a scripted epoch, events: {', '.join(events) or 'none'}")
+        written, events, frames = save_clip(env, args.out)
+        print(f"{' and '.join(map(str, written))}: {frames} steps of a scripted epoch, "
+              f"events: {', '.join(events) or 'none'}")
+        if len(written) == 1:
+            print("note: no MP4 (imageio-ffmpeg missing): pip install 'hgrail[video]'", file=sys.stderr)
     else:
         print(f"{save_scene(env, args.out, args.view)}: {args.view} view, phase {args.phase}")
     env.close()

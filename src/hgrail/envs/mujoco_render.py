@@ -1,4 +1,4 @@
-"""Pictures of ``hgrail/UR5eTabletop-v0`` for people: scene PNGs and short GIF clips (``hgrail render``).
+"""Pictures of ``hgrail/UR5eTabletop-v0`` for people: scene PNGs and short GIF and MP4 clips (``hgrail render``).
 
 The clip shows one epoch of a scripted tour: the arm acts on the object of every goal the phase allows
 now, in scenario order, until nothing more can be reached (the agent's own top view beside a
@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from ..scenarios import Scenario
 
-__all__ = ["make_render_env", "save_scene", "save_clip", "tour"]
+__all__ = ["make_render_env", "save_scene", "save_clip", "save_mp4", "tour"]
 
 _SAFE = 0.20  # above every object: flying here touches nothing
 _ACT_HEIGHT = {"press": 0.01, "grab": 0.015, "place": 0.06}  # fingertip height per verb (as tests/scripted.py)
@@ -99,11 +99,43 @@ def _composite(env: Any, height: int = 192) -> NDArray[np.uint8]:
     return np.concatenate([top, view], axis=1)
 
 
-def save_clip(env: Any, out: Path, fps: int = 8) -> tuple[Path, list[str], int]:
-    """Write a GIF of one scripted epoch (see :func:`tour`); return the path, the events and the frame count."""
+def save_clip(env: Any, out: Path, fps: int = 8) -> tuple[list[Path], list[str], int]:
+    """Write one scripted epoch (see :func:`tour`) as ``out`` with the suffix ``.gif``, and as ``.mp4``
+    when imageio-ffmpeg is installed; return the paths written, the events and the frame count."""
     Image = _image_module()
     frames = [_composite(env)]
     events = tour(env, frames)
+    gif = out.with_suffix(".gif")
     images = [Image.fromarray(f).quantize(colors=64, method=Image.Quantize.MEDIANCUT) for f in frames[::2]]
-    images[0].save(out, save_all=True, append_images=images[1:], duration=int(2000 / fps), loop=0, optimize=True)
-    return out, events, len(frames)
+    images[0].save(gif, save_all=True, append_images=images[1:], duration=int(2000 / fps), loop=0, optimize=True)
+    written = [gif]
+    if _has_ffmpeg():
+        written.append(save_mp4(frames, out.with_suffix(".mp4"), fps=2 * fps))  # every frame: the GIF keeps half
+    return written, events, len(frames)
+
+
+def _has_ffmpeg() -> bool:
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def save_mp4(frames: list[NDArray[np.uint8]], out: Path, fps: int = 16) -> Path:
+    """Write RGB frames ``(H, W, 3)`` as an H.264 MP4 with the ffmpeg that imageio-ffmpeg ships (nothing is
+    downloaded); yuv420p, so that browsers and phones play it."""
+    import imageio_ffmpeg
+
+    height, width = frames[0].shape[:2]
+    tmp = out.with_name(out.stem + ".tmp.mp4")  # a half-written clip never takes the final name
+    writer = imageio_ffmpeg.write_frames(str(tmp), (width, height), fps=fps, codec="libx264", pix_fmt_in="rgb24",
+                                         pix_fmt_out="yuv420p", macro_block_size=2, ffmpeg_log_level="error")
+    writer.send(None)  # start the ffmpeg process
+    try:
+        for frame in frames:
+            writer.send(np.ascontiguousarray(frame, dtype=np.uint8))
+    finally:
+        writer.close()
+    tmp.replace(out)
+    return out
