@@ -17,11 +17,11 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
-from tests.test_cli import VALID
 
 from hgrail.cli import main
 from hgrail.config import ExperimentConfig
 from hgrail.experiment.driver import Run
+from test_cli import VALID
 
 # 3 tests x 60 cases, about 4 s in all (each case parses, validates and builds at most a Run); a longer hunt:
 # HGRAIL_FUZZ_CASES=3000 pytest tests/test_fuzz_cli.py

@@ -6,9 +6,9 @@ import json
 import re
 
 import pytest
-from tests.test_cli import VALID, run
 
 from hgrail.cli import main
+from test_cli import VALID, run
 
 
 def test_report_of_a_phase_without_evaluation(capsys, tmp_path):

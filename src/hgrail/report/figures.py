@@ -145,49 +145,70 @@ def discovery_figure(summary: dict) -> Figure:
     return fig
 
 
+_STEP = 0.9  # data units between two boxes of a chain
+_ROW_INCH, _UNIT_INCH = 0.24, 0.62  # the figure's size follows its content: no empty half-panels
+
+
 def _chain_row(ax, y: float, label: str, chain: list[str], color: str) -> None:
     """One learned chain drawn as boxes and arrows."""
     ax.text(0, y, label, ha="right", va="center", fontsize=8)
     for k, node in enumerate(chain):
-        ax.text(0.3 + k * 0.9, y, node, ha="center", va="center", fontsize=8,
+        ax.text(0.3 + k * _STEP, y, node, ha="center", va="center", fontsize=8,
                 bbox={"boxstyle": "round", "facecolor": color, "alpha": 0.25, "edgecolor": color})
         if k:
-            ax.annotate("", xy=(0.3 + k * 0.9 - 0.3, y), xytext=(0.3 + (k - 1) * 0.9 + 0.3, y),
+            ax.annotate("", xy=(0.3 + k * _STEP - 0.3, y), xytext=(0.3 + (k - 1) * _STEP + 0.3, y),
                         arrowprops={"arrowstyle": "->", "color": "0.4"})
+
+
+def _curricula_rows(summary: dict, scenario: Scenario, k: int) -> list[tuple]:
+    """The rows of phase ``k``: a header per present goal, then one row per system that found a chain, or a
+    single line when no system did."""
+    rows: list[tuple] = []
+    for goal in summary["goals"]:
+        spec = next(g for g in scenario.goals if g.name == goal)
+        if not scenario.goal_present(spec, k):
+            continue
+        truth = scenario.phases[k].requires_text.get(goal, "true")
+        found = {system: s["curricula"][k].get(goal) if k < len(s["curricula"]) else None
+                 for system, s in summary["systems"].items()}
+        if not any(found.values()):
+            rows.append(("none", f"{goal}  requires: {truth}  (no system learned a chain)"))
+            continue
+        rows.append(("goal", f"{goal}  requires: {truth}"))
+        for i, (system, chain) in enumerate(found.items()):
+            n = len(summary["systems"][system]["seeds"])
+            rows.append(("chain", f"{system} ({chain[1] if chain else 0}/{n})", chain[0].split(">") if chain else [],
+                         _color(system, i)))
+    return rows
 
 
 def curricula_figure(summary: dict, scenario: Scenario) -> Figure:
     """Each goal's learned curriculum (greedy sub-goal chain, most common over seeds) at the end of each
     phase, beside the scenario's true preconditions."""
-    systems, n_phases = list(summary["systems"]), len(scenario.phases)
-    goals = summary["goals"]
-    fig, axes = plt.subplots(1, n_phases, figsize=(6.5 * n_phases, 0.45 * len(goals) * (len(systems) + 1) + 1),
-                             squeeze=False)
-    for k, ax in enumerate(axes[0]):
-        y = 0.0
-        for goal in goals:
-            spec = next(g for g in scenario.goals if g.name == goal)
-            if not scenario.goal_present(spec, k):
-                continue
-            truth = scenario.phases[k].requires_text.get(goal, "true")
-            ax.text(-0.2, y, f"{goal}  requires: {truth}", ha="left", va="center", fontsize=8, weight="bold")
-            y -= 1
-            for i, system in enumerate(systems):
-                found = summary["systems"][system]["curricula"][k].get(goal) if k < len(
-                    summary["systems"][system]["curricula"]) else None
-                label = f"{system} ({found[1] if found else 0}/{len(summary['systems'][system]['seeds'])})"
-                if found:
-                    _chain_row(ax, y, label, found[0].split(">"), _color(system, i))
+    phases = [_curricula_rows(summary, scenario, k) for k in range(len(scenario.phases))]
+    longest = max([len(r[2]) for rows in phases for r in rows if r[0] == "chain"] or [1])
+    right = 0.3 + (longest - 1) * _STEP + 0.6
+    n_rows = max(len(rows) for rows in phases)
+    panel = max(4.2, (2.4 + right) * _UNIT_INCH)
+    fig, axes = plt.subplots(1, len(phases), figsize=(panel * len(phases), _ROW_INCH * n_rows + 0.9), squeeze=False)
+    for k, (ax, rows) in enumerate(zip(axes[0], phases)):
+        for y, row in enumerate(rows):
+            if row[0] == "chain":
+                if row[2]:
+                    _chain_row(ax, -y, row[1], row[2], row[3])
                 else:
-                    ax.text(0, y, label, ha="right", va="center", fontsize=8)
-                    ax.text(0.1, y, "not discovered", va="center", fontsize=8, color="0.5", style="italic")
-                y -= 1
-            y -= 0.4
-        ax.set_xlim(-2.2, 7)
-        ax.set_ylim(y, 1)
+                    ax.text(0, -y, row[1], ha="right", va="center", fontsize=8)
+                    ax.text(0.1, -y, "not discovered", va="center", fontsize=8, color="0.5", style="italic")
+            else:
+                header = row[0] == "goal"
+                ax.text(-2.3, -y, row[1], ha="left", va="center", fontsize=8, weight="bold" if header else "normal",
+                        color="0.0" if header else "0.45")
+        ax.set_xlim(-2.4, right)
+        ax.set_ylim(-n_rows + 0.4, 0.6)
         ax.axis("off")
-        ax.set_title(f"phase {k}: learned sub-goal chains (greedy, from the all-false state)", fontsize=9)
-    fig.subplots_adjust(left=0.08, right=0.98, top=0.95, bottom=0.02, wspace=0.25)
+        ax.set_title(f"phase {k}", fontsize=9)
+    fig.suptitle("Learned sub-goal chains (greedy, from the all-false state; seeds with that chain)", fontsize=9)
+    fig.tight_layout()
     return fig
 
 
