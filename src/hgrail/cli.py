@@ -10,7 +10,6 @@ import argparse
 import os
 import signal
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -489,29 +488,11 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _watch(args: argparse.Namespace) -> int:
-    from .watch import snapshot
+    from .watch import watch
 
     if not args.interval > 0:
         raise UsageError(f"--interval must be positive, got {args.interval}")
-    text, finished = snapshot(args.out)
-    if args.once or finished:
-        print(text)
-        return 0
-    if not sys.stdout.isatty():  # a log: a new snapshot every interval
-        while not finished:
-            print(text + "\n", flush=True)
-            time.sleep(args.interval)
-            text, finished = snapshot(args.out)
-        print(text)
-        return 0
-    from rich.live import Live
-    from rich.text import Text
-
-    with Live(Text(text), refresh_per_second=4) as live:
-        while not finished:
-            time.sleep(args.interval)
-            text, finished = snapshot(args.out)
-            live.update(Text(text))
+    watch(args.out, args.once, args.interval)
     return 0
 
 

@@ -8,6 +8,7 @@ So it works from another terminal while ``hgrail run``, ``reproduce`` or ``sweep
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +19,7 @@ from .experiment.sweep import SWEEP_FILE, load_cells, sweep_tasks
 from .scenarios import load_scenario
 from .scenarios.schema import parse_scenario
 
-__all__ = ["RunView", "find_runs", "view", "snapshot", "sparkline"]
+__all__ = ["RunView", "find_runs", "view", "snapshot", "sparkline", "watch"]
 
 SPARKS = "▁▂▃▄▅▆▇█"
 STALE = 120.0  #: seconds without a new line after which a running run is flagged (killed? stopped?)
@@ -119,3 +120,27 @@ def snapshot(folder: Path) -> tuple[str, bool]:
     done = sum(v.status == "finished" for v in views)
     lines.append(f"{done}/{len(views)} runs finished")
     return "\n".join(lines), done == len(views)
+
+
+def watch(folder: Path, once: bool = False, interval: float = 2.0) -> None:
+    """Print the snapshot of ``folder``; unless ``once``, refresh it every ``interval`` seconds until every run
+    has finished: in place on a terminal, as successive snapshots in a log."""
+    text, finished = snapshot(folder)
+    if once or finished:
+        print(text)
+        return
+    if not sys.stdout.isatty():
+        while not finished:
+            print(text + "\n", flush=True)
+            time.sleep(interval)
+            text, finished = snapshot(folder)
+        print(text)
+        return
+    from rich.live import Live
+    from rich.text import Text
+
+    with Live(Text(text), refresh_per_second=4) as live:
+        while not finished:
+            time.sleep(interval)
+            text, finished = snapshot(folder)
+            live.update(Text(text))
