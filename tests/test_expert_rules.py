@@ -58,11 +58,21 @@ def test_success_trace_excludes_the_post_success_state():
     agent, _ = _agent()
     trace = [np.full(agent.n_obs, float(k)) for k in range(20)]
     agent.flags = 0b1  # G1 became true at the last step
-    agent._learn(0, 0, 0, 1.0, trace, anti_trace=False)
+    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, anti_trace=False)
     u, length = agent.utilities[0], agent.config.experts.trace_length
     assert u.n_traces == 1 and u._n == length
     np.testing.assert_array_equal(u._x[:length, 0], np.arange(20 - 1 - length, 19))  # states 4..18, not 19
-    np.testing.assert_allclose(u._y[:length], 1.0 - np.arange(length)[::-1] / length)
+    np.testing.assert_allclose(u._y[:length], 1.0 - np.arange(length)[::-1] / length)  # steps, not speeds
+
+
+def test_path_labels_count_full_speed_moves():
+    """label_by_path: k is the path to the last pre-success state in full-speed moves."""
+    agent, _ = _agent(**{"experts.label_by_path": True})
+    trace = [np.full(agent.n_obs, float(k)) for k in range(20)]
+    agent.flags = 0b1
+    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, anti_trace=False)
+    u, length = agent.utilities[0], agent.config.experts.trace_length
+    np.testing.assert_allclose(u._y[:length], 1.0 - 0.5 * np.arange(length)[::-1] / length)
 
 
 def test_timeout_stores_no_negative():

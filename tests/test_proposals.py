@@ -70,3 +70,44 @@ def test_replay_carries_value_back_along_a_chain():
     assert sel.row(2, 0b011)[2] > 0.5  # the rewarded step
     assert sel.row(2, 0)[0] > 0.05  # two steps back, reached only by replay
     assert sel.row(0, 0)[1] == 0.0  # top goal 0 never reached: nothing to learn
+
+
+def test_a_component_that_never_varied_has_no_say_until_it_does():
+    """unseen_inputs_silent: an object absent from every trace (its slot constant) gets zero weight and
+    no gradient; once it varies it starts from zero (U continuous) and learns."""
+    import numpy as np
+
+    from hgrail.agent.experts import ExpertConfig, UtilityModel
+
+    rng = np.random.default_rng(0)
+    u = UtilityModel(3, ExpertConfig(), np.random.default_rng(1))
+    x = np.column_stack([rng.uniform(-1, 1, 64), rng.uniform(-1, 1, 64), np.zeros(64)])  # slot 2: absent
+    u.add(x, (x[:, 0] > 0).astype(float))
+    u.train(rng)
+    assert not u.w1[2].any()
+    probe = x[:4].copy()
+    before = u(probe).copy()
+    probe[:, 2] = 0.7  # the object appears: U does not move through untrained weights
+    assert np.array_equal(u(probe), before)
+    x2 = x.copy()
+    x2[:, 2] = rng.uniform(-1, 1, 64)
+    u.add(x2, (x2[:, 2] > 0).astype(float))
+    u.train(rng)
+    assert u.w1[2].any()  # now it varies, it learns
+
+
+def test_two_step_predictions_match_one_step_predictions_from_each_state():
+    import numpy as np
+
+    from hgrail.agent.experts import WorldModel
+
+    rng = np.random.default_rng(0)
+    for interactions in (False, True):
+        model = WorldModel(5, 3, 1e-3, 8, interactions)
+        for _ in range(64):
+            x, a = rng.normal(size=5), rng.normal(size=3)
+            model.learn(x, a, x + 0.1 * a.sum() * x + rng.normal(size=5))
+        xs, actions = rng.normal(size=(4, 5)), rng.normal(size=(6, 3))
+        each = model.predict_each(xs, actions)
+        for i in range(4):
+            np.testing.assert_allclose(each[i], model.predict(xs[i], actions), atol=1e-12)

@@ -158,15 +158,19 @@ class HGrailAgent:
         cfg = self.config
         start = self.state_selector.select(self.rngs.state) if cfg.use_state_selector else 0
         record = EpochRecord(epoch, DISCOVERY, None, start_state=start)
+        given_up = 0  # goals of the start state the return stopped pursuing
         for trial in range(cfg.max_trials_per_epoch):
             if trial:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
-            missing = start & ~self.flags
+            missing = start & ~self.flags & ~given_up
             if missing:  # first return: pursue the lowest missing goal of the start state with the skills
                 goal = (missing & -missing).bit_length() - 1
                 competence = self.competence.competence(goal)
                 subgoal = self.subgoal_selector.select(goal, self.flags, competence, self.rngs.subgoal)
-                record.trials.append(self.run_trial(env, subgoal, goal))
+                trial_record = self.run_trial(env, subgoal, goal)
+                record.trials.append(trial_record)
+                if cfg.state_selector.skip_failed_returns and trial_record.end == trial_record.start:
+                    given_up |= 1 << goal  # SPEC §5.9: a goal the world may no longer allow
             else:  # then explore
                 record.trials.append(self.run_trial(env, None, None))
         record.discoveries = self._discoveries
@@ -183,8 +187,10 @@ class HGrailAgent:
         start = self.flags
         visited = TrialMemory(cfg.novelty_memory, self.n_obs)  # read only while learning
         trace: list[NDArray[np.float64]] = [self.x]
+        moves: list[float] = []  # the length of each step in full-speed moves (1 on a 1-D action space)
         utility = self.utilities[subgoal] if subgoal is not None else None
         trusted = utility is not None and utility.trusted  # the trace-count gate (SPEC §5.7)
+        lookahead = cfg.lookahead and hasattr(self.world_model, "predict_each")
         # in_control stays False in an exploration trial (no sub-goal, no utility) or before the gate.
         in_control, anti_trace = False, False
         watch = AntiTrace(cfg.anti_trace_steps, cfg.anti_trace_patience, cfg.anti_trace_min_gain)
@@ -198,6 +204,9 @@ class HGrailAgent:
             if trusted:
                 u = utility(predicted)
                 best = int(u.argmax())
+                if lookahead and u[best] <= utility(self.x[None])[0]:  # stuck: look two steps ahead
+                    second = utility(self.world_model.predict_each(predicted, candidates).reshape(-1, self.n_obs))
+                    best = int(np.maximum(u, second.reshape(len(u), -1).max(axis=1)).argmax())
                 was_in_control, in_control = in_control, bool(u[best] >= cfg.certainty_threshold)
                 if in_control and not was_in_control:
                     watch.take_control(lambda: float(utility(self.x[None])[0]))
@@ -210,6 +219,7 @@ class HGrailAgent:
             if self.learning:
                 self.world_model.learn(x_before, action, self.x)
             trace.append(self.x)
+            moves.append(min(float(np.sqrt(action @ action)), 1.0) if action.size > 1 else 1.0)
             if self.flags != start:
                 break
             # 3. Anti-trace: in control, and the perception reached stopped raising U_g.
@@ -219,7 +229,7 @@ class HGrailAgent:
         reached = subgoal is not None and bool(self.flags >> subgoal & 1)
         attempt = (1.0 if in_control else 0.5) if reached else 0.0
         if self.learning:
-            self._learn(start, subgoal, top, attempt, trace, anti_trace)
+            self._learn(start, subgoal, top, attempt, trace, moves, anti_trace)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
 
     def _explore(self, candidates: NDArray[np.float64], predicted: NDArray[np.float64], visited: TrialMemory,
@@ -232,10 +242,10 @@ class HGrailAgent:
 
     # ============================================================================================
     def _learn(self, start: int, subgoal: int | None, top: int | None, attempt: float,
-               trace: list[NDArray[np.float64]], anti_trace: bool) -> None:
+               trace: list[NDArray[np.float64]], moves: list[float], anti_trace: bool) -> None:
         """Update the experts, competence, the Sub-Goal and Goal Selectors, and the archive."""
         newly = self.flags & ~start
-        self._learn_experts(start, subgoal, newly, trace, anti_trace)
+        self._learn_experts(start, subgoal, newly, trace, moves, anti_trace)
         credited = [(subgoal, attempt)] if subgoal is not None else []
         if self.config.competence.credit_exploration:  # SPEC §5.9: a goal met while not its own expert's 0.5
             credited += [(g, 0.5) for g in range(len(self.grm)) if newly >> g & 1 and g != subgoal]
@@ -248,14 +258,16 @@ class HGrailAgent:
         self.state_selector.add(self.flags)
 
     def _learn_experts(self, start: int, subgoal: int | None, newly: int, trace: list[NDArray[np.float64]],
-                       anti_trace: bool) -> None:
+                       moves: list[float], anti_trace: bool) -> None:
         """Success traces for every goal that became true; the anti-trace of the sub-goal (SPEC §5.7)."""
         cfg = self.config.experts
         if newly:
             # The states *before* the success (the last one already shows the goal's effect), labelled
-            # 1 - k / trace_length, k steps before it; SPEC §5.9 adds the post-success state at 1.
+            # 1 - k / trace_length, k steps (SPEC §5.9: full-speed moves) before the last of them;
+            # SPEC §5.9 adds the post-success state at 1.
             before = np.array(trace[-cfg.trace_length - 1:-1])
-            labels = 1.0 - np.arange(len(before))[::-1] / cfg.trace_length
+            path = np.array(moves[len(moves) - len(before):-1]) if cfg.label_by_path else np.ones(len(before) - 1)
+            labels = 1.0 - np.append(np.cumsum(path[::-1])[::-1], 0.0) / cfg.trace_length
             if cfg.label_success_state:
                 before, labels = np.vstack((before, trace[-1])), np.append(labels, 1.0)
             for g in range(len(self.grm)):

@@ -40,6 +40,10 @@ class ExpertConfig:
     """Success traces U_g must hold before the expert may take control (authors: certainty x 0.05 while <= 3)."""
     trace_length: int = 15
     """Steps before a success that get a label, 1 - k / trace_length."""
+    label_by_path: bool = True
+    """SPEC §5.9 (off in hgrail-authors): k in the label 1 - k / trace_length counts the path to the
+    success in full-speed moves (the sum of the speeds), not the steps, so slow moves next to the goal
+    do not spread low labels over the place where the goal is one short move away."""
     label_success_state: bool = True
     """SPEC §5.9 (off in hgrail-authors): the post-success perception also gets label 1."""
     novelty_memory: int = 200
@@ -68,6 +72,14 @@ class ExpertConfig:
     """Transitions between refits of the world model."""
     world_model_interactions: bool = True
     """SPEC §5.9 (off in hgrail-authors): action x perception product features in the world model."""
+    lookahead: bool = False
+    """SPEC §5.9 candidate (measured, not adopted): when no candidate is predicted to raise U_g, score
+    each candidate by the best two-step continuation through the world model (a move that crosses a
+    dip of U_g next to the goal), where the model predicts from any state (the learned one)."""
+    unseen_inputs_silent: bool = True
+    """SPEC §5.9 (off in hgrail-authors): a perception component that has never varied in U_g's data
+    (an object not yet in the scene, a light never seen lit) gets zero weight until it does, so an
+    object appearing after a change does not move U_g through weights that were never trained."""
 
     def __post_init__(self) -> None:
         if self.n_candidates < 1 or not 0 < self.certainty_threshold < 1 or self.trace_length < 1 \
@@ -229,6 +241,15 @@ class WorldModel:
             gain = gain + np.einsum("i,kij->kj", x, w[n_obs + n_act + 1:].reshape(n_act, n_obs, n_obs))
         return base + actions @ gain
 
+    def predict_each(self, xs: Array, actions: Array) -> Array:
+        """:meth:`predict` from every row of ``xs``: shape ``(len(xs), len(actions), n_obs)``."""
+        w, n_obs, n_act = self.weights, self._n_obs, self._n_act
+        base = xs + xs @ w[:n_obs] + w[n_obs + n_act]
+        gain = np.broadcast_to(w[n_obs:n_obs + n_act], (len(xs), n_act, n_obs))
+        if self.interactions:
+            gain = gain + np.einsum("mi,kij->mkj", xs, w[n_obs + n_act + 1:].reshape(n_act, n_obs, n_obs))
+        return base[:, None, :] + np.einsum("ak,mkj->maj", actions, gain)
+
 
 class UtilityModel:
     """U_g: perception -> probability of reaching goal g; a one-hidden-layer MLP trained by SGD."""
@@ -242,6 +263,8 @@ class UtilityModel:
         self._x = np.zeros((config.buffer_size, n_obs))
         self._y = np.zeros(config.buffer_size)
         self._n = 0
+        self._lo, self._hi = np.full(n_obs, np.inf), np.full(n_obs, -np.inf)  # range seen per component
+        self._active: Array | None = None  # components that varied (unseen_inputs_silent), from the first fit
         self.trained = False
         self.n_traces = 0  #: success traces stored
 
@@ -270,6 +293,8 @@ class UtilityModel:
 
     def add(self, states: Array, labels: Array) -> None:
         """Store labelled perceptions (a ring buffer)."""
+        np.minimum(self._lo, states.min(axis=0), out=self._lo)
+        np.maximum(self._hi, states.max(axis=0), out=self._hi)
         for x, y in zip(states, labels):
             i = self._n % self.config.buffer_size
             self._x[i], self._y[i] = x, y
@@ -281,11 +306,22 @@ class UtilityModel:
         if size == 0 or not self._y[:size].any():
             return 0.0  # nothing positive yet: U stays 0 and the expert explores
         self.trained = True
+        if self.config.unseen_inputs_silent:
+            self._silence_unseen()
         for _ in range(self.config.train_batches):
             idx = rng.integers(0, size, min(32, size))
             p = self._sgd_step(self._x[idx], self._y[idx])
         y, eps = self._y[idx], 1e-9  # the loss of the last minibatch, before its step
         return float(-(y * np.log(p + eps) + (1 - y) * np.log(1 - p + eps)).mean())
+
+    def _silence_unseen(self) -> None:
+        """Zero the input weights of the components that have not varied yet. At the first fit the
+        others keep their random start; a component that starts to vary later starts from zero, so
+        U_g is continuous when it wakes (and the random start breaks the hidden units' symmetry)."""
+        varied = (self._hi > self._lo).astype(np.float64)
+        if self._active is None:
+            self.w1 *= varied[:, None]
+        self._active = varied
 
     def _sgd_step(self, x: Array, y: Array) -> Array:
         """One SGD step; returns the predictions it was computed from."""
@@ -297,6 +333,9 @@ class UtilityModel:
         lr = self.config.learning_rate
         self.w2 -= lr * h.T @ g
         self.b2 -= lr * g.sum()
-        self.w1 -= lr * x.T @ gh
+        step = x.T @ gh
+        if self._active is not None:
+            step *= self._active[:, None]  # silent components stay at zero weight
+        self.w1 -= lr * step
         self.b1 -= lr * gh.sum(0)
         return p
