@@ -111,3 +111,40 @@ def test_two_step_predictions_match_one_step_predictions_from_each_state():
         each = model.predict_each(xs, actions)
         for i in range(4):
             np.testing.assert_allclose(each[i], model.predict(xs[i], actions), atol=1e-12)
+
+
+def test_negatives_live_in_their_own_ring():
+    """negative_memory: anti-trace negatives never take the place of success traces, the newest are
+    kept, and training sees them (U falls at a perception labelled 0 often enough)."""
+    import numpy as np
+
+    from hgrail.agent.experts import ExpertConfig, UtilityModel
+
+    u = UtilityModel(2, ExpertConfig(negative_memory=4), np.random.default_rng(1))
+    u.add(np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([1.0, 1.0]))
+    for k in range(6):
+        u.add_negative(np.array([0.5, float(k)]))
+    assert u._n == 2 and u._n_negatives == 6
+    assert sorted(u._negatives[:, 1]) == [2.0, 3.0, 4.0, 5.0]  # the four newest
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        u.train(rng)
+    assert u(np.array([[0.5, 4.0]]))[0] < 0.5 < u(np.array([[1.0, 1.0]]))[0]
+
+
+# SPEC §5.9 candidates that were measured and left off (docs/results/dev/README.md), at their "on" values.
+CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
+              "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
+              "motivation_selector.renew_on_scene_change": True}
+
+
+@pytest.mark.parametrize("key", list(CANDIDATES))
+def test_each_candidate_left_off_is_live_when_switched_on(key):
+    assert _get(AgentConfig(), key) != CANDIDATES[key]
+    on = apply_overrides(AgentConfig(), {key: CANDIDATES[key]})
+    if key == "motivation_selector.renew_on_scene_change":  # needs a change of scene: the phase change
+        config = ExperimentConfig(epochs=120, eval_every=60, eval_epochs=1, agent=on)
+        off = dataclasses.replace(config, agent=AgentConfig())
+        assert run_experiment(config).epochs != run_experiment(off).epochs
+        return
+    assert _epochs(on) != _epochs(AgentConfig())

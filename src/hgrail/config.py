@@ -68,9 +68,7 @@ class AgentConfig:
 # exact rules of §5.1-5.8. Every other system shares the defaults, so the baselines get every mechanism.
 AUTHORS: dict[str, Any] = {
     "experts.world_model_interactions": False,
-    "experts.unseen_inputs_silent": False,
     "experts.label_success_state": False,
-    "experts.label_by_path": False,
     "experts.anti_trace_patience": 1,
     "experts.train_batches": 16,
     "experts.hidden": 32,
@@ -79,7 +77,6 @@ AUTHORS: dict[str, Any] = {
     "subgoal_selector.tau_max": 0.6,
     "competence.credit_exploration": False,
     "state_selector.depth_weight": 0.0,
-    "state_selector.skip_failed_returns": False,
 }
 
 SYSTEMS: dict[str, dict[str, Any]] = {

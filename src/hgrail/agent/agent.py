@@ -120,6 +120,7 @@ class HGrailAgent:
         self.epoch = 0
         self.flags = 0
         self._discoveries: list[Discovery] = []
+        self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
 
     # ============================================================================================
     def run_epoch(self, env: gym.Env, epoch: int, top: int | None = None) -> EpochRecord:
@@ -127,6 +128,8 @@ class HGrailAgent:
         cfg, rngs = self.config, self.rngs
         self.epoch, self._discoveries = epoch, []
         self._observe(env.reset()[0], reset=True)
+        if self.learning and cfg.motivation_selector.renew_on_scene_change:
+            self._look_at_scene()
         # 1. Motivation Selector: discovery or competence (Rnd-GD: always competence).
         if top is not None:
             motivation = COMPETENCE
@@ -276,7 +279,7 @@ class HGrailAgent:
                     self.utilities[g].train(self.rngs.expert)
         if anti_trace and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:
             # The perception where U_g stopped growing, from a start where g has been reached before.
-            self.utilities[subgoal].add(trace[-1][None], np.zeros(1))
+            self.utilities[subgoal].add_negative(trace[-1])
             self.utilities[subgoal].train(self.rngs.expert)
 
     def _observe(self, obs: dict[str, NDArray], reset: bool = False) -> None:
@@ -294,6 +297,13 @@ class HGrailAgent:
                     self._add_goal(change)
                 self.flags = goal_matching.flags(frame, self.grm.goals, self.config.goal_matching)
         self._frame = frame
+
+    def _look_at_scene(self) -> None:
+        """Compare the frame of this full reset with the last one's (SPEC §5.9): a world that changed
+        at rest renews the value of discovery."""
+        if self._scene is not None and detect(self._scene, self._frame, self.config.goal_discovery) is not None:
+            self.motivation_selector.renew()
+        self._scene = self._frame
 
     def preload_goals(self, goals: list[GoalRepresentation]) -> None:
         """Give the agent its goals instead of discovering them (``goals = "given"``)."""

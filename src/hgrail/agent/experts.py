@@ -40,8 +40,8 @@ class ExpertConfig:
     """Success traces U_g must hold before the expert may take control (authors: certainty x 0.05 while <= 3)."""
     trace_length: int = 15
     """Steps before a success that get a label, 1 - k / trace_length."""
-    label_by_path: bool = True
-    """SPEC §5.9 (off in hgrail-authors): k in the label 1 - k / trace_length counts the path to the
+    label_by_path: bool = False
+    """SPEC §5.9 candidate (measured, not adopted): k in the label 1 - k / trace_length counts the path to the
     success in full-speed moves (the sum of the speeds), not the steps, so slow moves next to the goal
     do not spread low labels over the place where the goal is one short move away."""
     label_success_state: bool = True
@@ -66,6 +66,10 @@ class ExpertConfig:
     """Minibatches of 32 per training call (SPEC §5.9: 48, enough to fit each new trace; hgrail-authors: 16)."""
     buffer_size: int = 4000
     """Labelled perceptions kept per goal."""
+    negative_memory: int = 0
+    """SPEC §5.9 candidate (measured, not adopted): anti-trace negatives kept per goal in a ring of this
+    size, apart from the buffer, so they cannot pile up next to a goal its expert stalls beside; 0 keeps
+    them in the shared buffer (SPEC §5.7)."""
     world_model_ridge: float = 1e-3
     """Ridge term of the linear world model."""
     world_model_refit: int = 64
@@ -76,8 +80,8 @@ class ExpertConfig:
     """SPEC §5.9 candidate (measured, not adopted): when no candidate is predicted to raise U_g, score
     each candidate by the best two-step continuation through the world model (a move that crosses a
     dip of U_g next to the goal), where the model predicts from any state (the learned one)."""
-    unseen_inputs_silent: bool = True
-    """SPEC §5.9 (off in hgrail-authors): a perception component that has never varied in U_g's data
+    unseen_inputs_silent: bool = False
+    """SPEC §5.9 candidate (measured, not adopted): a perception component that has never varied in U_g's data
     (an object not yet in the scene, a light never seen lit) gets zero weight until it does, so an
     object appearing after a change does not move U_g through weights that were never trained."""
 
@@ -86,8 +90,10 @@ class ExpertConfig:
                 or self.anti_trace_patience < 1 or self.min_traces < 1:
             raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1, "
                              "anti_trace_patience >= 1, min_traces >= 1")
-        if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1:
-            raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1")
+        if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1 \
+                or self.negative_memory < 0:
+            raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1, "
+                             "negative_memory >= 0")
 
 
 def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator) -> Array:
@@ -263,6 +269,8 @@ class UtilityModel:
         self._x = np.zeros((config.buffer_size, n_obs))
         self._y = np.zeros(config.buffer_size)
         self._n = 0
+        self._negatives = np.zeros((config.negative_memory, n_obs))  # label 0, with negative_memory
+        self._n_negatives = 0
         self._lo, self._hi = np.full(n_obs, np.inf), np.full(n_obs, -np.inf)  # range seen per component
         self._active: Array | None = None  # components that varied (unseen_inputs_silent), from the first fit
         self.trained = False
@@ -291,10 +299,22 @@ class UtilityModel:
         self.add(states, labels)
         self.n_traces += 1
 
-    def add(self, states: Array, labels: Array) -> None:
-        """Store labelled perceptions (a ring buffer)."""
+    def add_negative(self, x: Array) -> None:
+        """Store an anti-trace perception with label 0 (in its own ring with ``negative_memory``)."""
+        if not self.config.negative_memory:
+            self.add(x[None], np.zeros(1))
+            return
+        self._see(x[None])
+        self._negatives[self._n_negatives % len(self._negatives)] = x
+        self._n_negatives += 1
+
+    def _see(self, states: Array) -> None:
         np.minimum(self._lo, states.min(axis=0), out=self._lo)
         np.maximum(self._hi, states.max(axis=0), out=self._hi)
+
+    def add(self, states: Array, labels: Array) -> None:
+        """Store labelled perceptions (a ring buffer)."""
+        self._see(states)
         for x, y in zip(states, labels):
             i = self._n % self.config.buffer_size
             self._x[i], self._y[i] = x, y
@@ -308,10 +328,15 @@ class UtilityModel:
         self.trained = True
         if self.config.unseen_inputs_silent:
             self._silence_unseen()
+        negatives = min(self._n_negatives, len(self._negatives))
         for _ in range(self.config.train_batches):
-            idx = rng.integers(0, size, min(32, size))
-            p = self._sgd_step(self._x[idx], self._y[idx])
-        y, eps = self._y[idx], 1e-9  # the loss of the last minibatch, before its step
+            idx = rng.integers(0, size + negatives, min(32, size + negatives))
+            x, y = self._x[np.minimum(idx, size - 1)], self._y[np.minimum(idx, size - 1)]
+            if negatives:  # indices past the buffer draw from the negatives' ring
+                past = idx >= size
+                x[past], y[past] = self._negatives[idx[past] - size], 0.0
+            p = self._sgd_step(x, y)
+        eps = 1e-9  # the loss of the last minibatch, before its step
         return float(-(y * np.log(p + eps) + (1 - y) * np.log(1 - p + eps)).mean())
 
     def _silence_unseen(self) -> None:

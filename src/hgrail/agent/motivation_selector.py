@@ -28,6 +28,10 @@ class MotivationSelectorConfig:
     """Learning rate of the discovery value."""
     initial_discovery_value: float = 1.0
     """V_D before the first discovery epoch."""
+    renew_on_scene_change: bool = False
+    """SPEC §5.9 candidate (measured, not adopted): when the camera frame after a full reset differs from the
+    previous full reset's (an object appeared or vanished), V_D goes back up to its initial value: a
+    changed world is worth exploring again."""
 
     def __post_init__(self) -> None:
         if self.tau <= 0 or not 0 < self.beta <= 1:
@@ -50,6 +54,10 @@ class MotivationSelector:
             return DISCOVERY
         values = [self.discovery_value, max(goal_values)]
         return (DISCOVERY, COMPETENCE)[sample_softmax(values, self.config.tau, rng)]
+
+    def renew(self) -> None:
+        """The world at rest looks different: value discovery as at the start."""
+        self.discovery_value = max(self.discovery_value, self.config.initial_discovery_value)
 
     def update(self, discovered: int) -> None:
         """After a discovery epoch that created ``discovered`` goals."""

@@ -22,11 +22,11 @@ class StateSelectorConfig:
     depth_weight: float = 1.0
     """SPEC §5.9: weights grow as ``(1 + goals true in s) ** depth_weight``, so discovery starts from the
     deepest states reached, where the goals that need many others are found (0: SPEC §5.8)."""
-    skip_failed_returns: bool = True
-    """SPEC §5.9: on the way back to the chosen state, a goal whose trial changed nothing is given up
-    for the rest of the epoch and the return goes on with the next one (off: SPEC §5.8, the lowest
-    missing goal is pursued until the epoch ends, which after a change can spend every trial on a goal
-    that has become impossible)."""
+    skip_failed_returns: bool = False
+    """SPEC §5.9 candidate (measured, not adopted): on the way back to the chosen state, a goal whose
+    trial changed nothing is given up for the rest of the epoch and the return goes on with the next one
+    (off: SPEC §5.8, the lowest missing goal is pursued until the epoch ends, which after a change can
+    spend every trial on a goal that has become impossible)."""
 
     def __post_init__(self) -> None:
         if self.depth_weight < 0:

@@ -49,6 +49,9 @@ class OracleUtility:
     def add(self, states: Array, labels: Array) -> None:
         pass
 
+    def add_negative(self, x: Array) -> None:
+        pass
+
     def train(self, rng: np.random.Generator) -> float:
         return 0.0
 
