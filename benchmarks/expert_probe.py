@@ -1,0 +1,105 @@
+"""Look inside one expert: train to an epoch, then print its frozen test epochs step by step, and where
+its labelled perceptions lie around its goal's object.
+
+Each step shows the end effector (metres), the action, U_g before and after, and the world model's
+largest prediction error; then the expert's buffer binned by distance to the object (in the table plane
+and in height), with the mean label, the number of zeros (anti-trace negatives) and the mean U_g of each
+bin. It reads the env's state and the goal map (ground truth) to show them, so it is a diagnostic, not
+part of the agent. This is how the hovering and the dips of U_g in docs/results/dev/README.md were seen.
+
+    python benchmarks/expert_probe.py --seed 10 --epoch 100 --goal G2 --object green
+    python benchmarks/expert_probe.py --scenario docs/results/dev/dev-101.toml --seed 10 --epoch 300 \\
+        --goal G1 --object button_1 --set agent.experts.lookahead=true
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from hgrail.agent.agent import HGrailAgent
+from hgrail.config import ExperimentConfig, apply_overrides, system_config
+from hgrail.experiment.driver import Run
+
+DISTANCES = (0.0, 0.02, 0.04, 0.06, 0.08, 0.12, 0.2, 1.0)
+HEIGHTS = (0.0, 0.025, 0.05, 0.08, 0.4)
+
+
+def print_steps(run: Run, names: dict[int, str]) -> None:
+    """Wrap the agent's trials so that every step of the next epochs is printed."""
+    env, original = run.env.unwrapped, HGrailAgent.run_trial
+
+    def run_trial(agent, env_, subgoal, top):
+        utility = agent.utilities[subgoal] if subgoal is not None else None
+        print(f" trial: sub-goal {names.get(subgoal, 'explore')}, flags {agent.flags:b}, "
+              f"trusted {utility is not None and utility.trusted}")
+        step = env_.step
+
+        def traced(action):
+            x, a = agent.x.copy(), np.asarray(action, dtype=np.float64)
+            predicted = agent.world_model.predict(x, a[None])[0]
+            out = step(action)
+            reached = np.asarray(out[0]["perception"], dtype=np.float64)
+            u = (utility(x[None])[0], utility(reached[None])[0]) if utility else (0.0, 0.0)
+            print(f"   ee {np.round(env.ee, 3)} a {np.round(a, 2)} U {u[0]:.3f} -> {u[1]:.3f} "
+                  f"model error {np.abs(predicted - reached).max():.3f}")
+            return out
+
+        env_.step = traced
+        try:
+            return original(agent, env_, subgoal, top)
+        finally:
+            del env_.step
+
+    HGrailAgent.run_trial = run_trial
+
+
+def print_buffer(run: Run, goal: int, name: str) -> None:
+    """The expert's labelled perceptions binned by distance to the object ``name`` (a substring)."""
+    env, utility = run.env.unwrapped, run.agent.utilities[goal]
+    j = next(i for i, n in enumerate(env._names) if name in n)
+    size = min(utility._n, utility.config.buffer_size)
+    x, y = utility._x[:size], utility._y[:size]
+    rel = x[:, 3 * j:3 * j + 3] / env._inv_extent  # object minus end effector, metres
+    distance, height, u = np.linalg.norm(rel[:, :2], axis=1), -rel[:, 2], utility(x)
+    print(f"buffer of U_g: {size} perceptions, {int((y == 0).sum())} labelled 0; around {env._names[j]}:")
+    for d0, d1 in zip(DISTANCES, DISTANCES[1:]):
+        for h0, h1 in zip(HEIGHTS, HEIGHTS[1:]):
+            k = (distance >= d0) & (distance < d1) & (height >= h0) & (height < h1)
+            if k.any():
+                print(f"  {d0:.2f}-{d1:.2f} m away, {h0:.3f}-{h1:.3f} m above: {k.sum():4d}, "
+                      f"mean label {y[k].mean():.2f}, zeros {int((y[k] == 0).sum()):3d}, mean U {u[k].mean():.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="rldm2025-tabletop")
+    parser.add_argument("--system", default="hgrail")
+    parser.add_argument("--seed", type=int, default=10)
+    parser.add_argument("--epoch", type=int, required=True, help="train up to this epoch first")
+    parser.add_argument("--goal", required=True, help="ground-truth goal to test, e.g. G2")
+    parser.add_argument("--object", help="object (name or part of it) to bin the expert's buffer around")
+    parser.add_argument("--tests", type=int, default=2, help="frozen test epochs to print")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args()
+    config = ExperimentConfig(scenario=args.scenario, system=args.system, seed=args.seed,
+                              agent=system_config(args.system))
+    run = Run(apply_overrides(config, dict(kv.split("=", 1) for kv in args.set)))
+    while run.epoch < args.epoch:
+        run.step()
+    names = run.result.goal_map
+    goal = {gt: a for a, gt in names.items()}.get(args.goal)
+    if goal is None:
+        raise SystemExit(f"{args.goal} is not discovered by epoch {args.epoch}")
+    if args.object:
+        print_buffer(run, goal, args.object)
+    agent = run.agent
+    agent.learning, agent.rngs, agent.candidates = False, run.eval_rngs, run.eval_candidates
+    print_steps(run, names)
+    for _ in range(args.tests):
+        print("reached" if agent.run_epoch(run.env, args.epoch, top=goal).success else "failed")
+
+
+if __name__ == "__main__":
+    main()
