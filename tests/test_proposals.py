@@ -134,7 +134,7 @@ def test_negatives_live_in_their_own_ring():
 
 # SPEC §5.9 candidates that were measured and left off (docs/results/dev/README.md), at their "on" values.
 CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
-              "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
+              "experts.negative_memory": 64, "experts.relabel_radius": 0.1, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True}
 
 
@@ -148,3 +148,15 @@ def test_each_candidate_left_off_is_live_when_switched_on(key):
         assert run_experiment(config).epochs != run_experiment(off).epochs
         return
     assert _epochs(on) != _epochs(AgentConfig())
+
+
+def test_a_negative_next_to_a_later_success_takes_its_label():
+    """relabel_radius: the goal was reached from there after all; far negatives stay 0."""
+    import numpy as np
+
+    from hgrail.agent.experts import ExpertConfig, UtilityModel
+
+    u = UtilityModel(2, ExpertConfig(relabel_radius=0.1), np.random.default_rng(0))
+    u.add(np.array([[0.0, 0.0], [1.0, 1.0]]), np.zeros(2))
+    u.add_trace(np.array([[0.05, 0.0], [0.5, 0.5]]), np.array([0.9, 1.0]))
+    assert u._y[:4].tolist() == [0.9, 0.0, 0.9, 1.0]

@@ -66,6 +66,10 @@ class ExpertConfig:
     """Minibatches of 32 per training call (SPEC §5.9: 48, enough to fit each new trace; hgrail-authors: 16)."""
     buffer_size: int = 4000
     """Labelled perceptions kept per goal."""
+    relabel_radius: float = 0.0
+    """SPEC §5.9 candidate: a stored negative lying within this distance (in perception units) of a
+    state of a new success trace is given that state's label instead, since the goal was reached from
+    there after all (0: negatives are never revised, SPEC §5.7)."""
     negative_memory: int = 0
     """SPEC §5.9 candidate (measured, not adopted): anti-trace negatives kept per goal in a ring of this
     size, apart from the buffer, so they cannot pile up next to a goal its expert stalls beside; 0 keeps
@@ -296,8 +300,21 @@ class UtilityModel:
 
     def add_trace(self, states: Array, labels: Array) -> None:
         """Store the states of a success trace with their decaying labels."""
+        if self.config.relabel_radius > 0:
+            self._relabel_contradicted(states, labels)
         self.add(states, labels)
         self.n_traces += 1
+
+    def _relabel_contradicted(self, states: Array, labels: Array) -> None:
+        """Negatives next to a success trace's states take the label of the nearest one."""
+        size = min(self._n, self.config.buffer_size)
+        zeros = np.flatnonzero(self._y[:size] == 0.0)
+        if not zeros.size:
+            return
+        d2 = ((self._x[zeros, None, :] - states[None]) ** 2).sum(axis=2)
+        nearest = d2.argmin(axis=1)
+        close = d2[np.arange(len(zeros)), nearest] <= self.config.relabel_radius ** 2
+        self._y[zeros[close]] = labels[nearest[close]]
 
     def add_negative(self, x: Array) -> None:
         """Store an anti-trace perception with label 0 (in its own ring with ``negative_memory``)."""
