@@ -35,8 +35,8 @@ def test_every_other_system_shares_the_mechanisms(system):
         assert _get(config, key) == _get(AgentConfig(), key)
 
 
-def _epochs(agent):
-    config = ExperimentConfig(epochs=40, eval_every=20, eval_epochs=2, agent=agent)
+def _epochs(agent, epochs=40):
+    config = ExperimentConfig(epochs=epochs, eval_every=20, eval_epochs=2, agent=agent)
     return run_experiment(config).epochs
 
 
@@ -45,7 +45,8 @@ def test_each_mechanism_alone_changes_what_the_agent_does(key):
     """Switched on alone over hgrail-authors, through the whole agent: the run is different."""
     authors = system_config("hgrail-authors")
     alone = apply_overrides(authors, {key: _get(AgentConfig(), key)})
-    assert _epochs(alone) != _epochs(authors)
+    epochs = 120 if key == "experts.relabel_radius" else 40  # needs negatives, then a success next to one
+    assert _epochs(alone, epochs) != _epochs(authors, epochs)
 
 
 def test_initial_goal_value():
@@ -134,7 +135,7 @@ def test_negatives_live_in_their_own_ring():
 
 # SPEC §5.9 candidates that were measured and left off (docs/results/dev/README.md), at their "on" values.
 CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
-              "experts.negative_memory": 64, "experts.relabel_radius": 0.1, "state_selector.skip_failed_returns": True,
+              "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True}
 
 

@@ -69,6 +69,7 @@ class AgentConfig:
 AUTHORS: dict[str, Any] = {
     "experts.world_model_interactions": False,
     "experts.label_success_state": False,
+    "experts.relabel_radius": 0.0,
     "experts.anti_trace_patience": 1,
     "experts.train_batches": 16,
     "experts.hidden": 32,

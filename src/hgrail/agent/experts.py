@@ -66,10 +66,10 @@ class ExpertConfig:
     """Minibatches of 32 per training call (SPEC §5.9: 48, enough to fit each new trace; hgrail-authors: 16)."""
     buffer_size: int = 4000
     """Labelled perceptions kept per goal."""
-    relabel_radius: float = 0.0
-    """SPEC §5.9 candidate: a stored negative lying within this distance (in perception units) of a
-    state of a new success trace is given that state's label instead, since the goal was reached from
-    there after all (0: negatives are never revised, SPEC §5.7)."""
+    relabel_radius: float = 0.1
+    """SPEC §5.9 (0 in hgrail-authors): a stored negative lying within this distance (in perception
+    units) of a state of a new success trace is given that state's label instead, since the goal was
+    reached from there after all (0: negatives are never revised, SPEC §5.7)."""
     negative_memory: int = 0
     """SPEC §5.9 candidate (measured, not adopted): anti-trace negatives kept per goal in a ring of this
     size, apart from the buffer, so they cannot pile up next to a goal its expert stalls beside; 0 keeps
