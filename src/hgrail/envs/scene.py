@@ -18,7 +18,7 @@ from ..scenarios import Scenario, ScenarioError, load_scenario
 from ..scenarios.world import START, Contact, WorldState
 from .rendering import TopCamera, draw_scene
 
-__all__ = ["Scene", "SceneEnvMixin", "resolve_scenario", "is_partial_reset"]
+__all__ = ["Scene", "PhysicalScene", "SceneEnvMixin", "resolve_scenario", "is_partial_reset"]
 
 
 def resolve_scenario(scenario: str | Scenario, env: str) -> Scenario:
@@ -165,4 +165,25 @@ class Scene:
         """Restore a :meth:`get_state` snapshot."""
         self.set_phase(int(snap["phase"]))
         self.state = WorldState(frozenset(snap["lit"]), snap["held"], frozenset(tuple(p) for p in snap["placed"]))
+        self._refresh()
+
+
+class PhysicalScene(Scene):
+    """The twin's discrete :class:`Scene` without its numpy drawing (MuJoCo or a camera gives the frames).
+
+    Adds what physics needs: asking whether a contact would change the state, and dropping a cylinder
+    that slipped out of the gripper.
+    """
+
+    def _refresh(self) -> None:
+        self.flags = self.rules.flags(self.state)
+        self.flag_map = MappingProxyType(dict(zip(self.rules.goal_names, self.flags)))
+
+    def allows(self, contact: Contact) -> bool:
+        """Whether ``contact`` would change the discrete state now (its goal's precondition holds)."""
+        return self.rules.apply(self.state, contact, self._phase_rules) is not None
+
+    def drop(self) -> None:
+        """The held cylinder left the fingers: nothing is held any more."""
+        self.state = WorldState(self.state.lit, None, self.state.placed)
         self._refresh()

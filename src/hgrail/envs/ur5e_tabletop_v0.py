@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any
 
 import gymnasium as gym
@@ -60,7 +59,7 @@ from .mujoco_scene import (
     import_mujoco,
     park,
 )
-from .scene import Scene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario
+from .scene import PhysicalScene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario
 
 __all__ = ["UR5eTabletopEnv", "PhysicalScene"]
 
@@ -75,27 +74,6 @@ _REACH = 0.90  # horizontal reach of the fingertips pointing down (measured with
 _MIN_REACH = 0.15
 _RENDER_QUANT = (1e-3, 1e-3)  # metres, quaternion units
 _CACHE = 4096
-
-
-class PhysicalScene(Scene):
-    """The twin's discrete :class:`Scene` without its numpy drawing (MuJoCo renders the frames).
-
-    Adds what physics needs: asking whether a contact would change the state, and dropping a cylinder
-    that slipped out of the gripper.
-    """
-
-    def _refresh(self) -> None:
-        self.flags = self.rules.flags(self.state)
-        self.flag_map = MappingProxyType(dict(zip(self.rules.goal_names, self.flags)))
-
-    def allows(self, contact: Contact) -> bool:
-        """Whether ``contact`` would change the discrete state now (its goal's precondition holds)."""
-        return self.rules.apply(self.state, contact, self._phase_rules) is not None
-
-    def drop(self) -> None:
-        """The held cylinder left the fingers: nothing is held any more."""
-        self.state = WorldState(self.state.lit, None, self.state.placed)
-        self._refresh()
 
 
 class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
