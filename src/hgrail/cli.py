@@ -14,6 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .config import ConfigError, ExperimentConfig, apply_overrides, system_config
+from .robot.link import SafetyStop
+from .robot.robot_file import RobotFileError
 from .scenarios import Scenario, ScenarioError, builtin_names, load_scenario
 
 __all__ = ["main"]
@@ -50,6 +52,7 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="override a config field, e.g. --set agent.experts.n_candidates=30 (repeatable)")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    _robot_option(run)
 
     rep = sub.add_parser("reproduce", help="the paper's protocol: systems x seeds in parallel, then the report")
     rep.add_argument("--out", type=Path, required=True, help="experiment folder (re-run the command to resume)")
@@ -63,6 +66,7 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--checkpoint-every", type=int, default=50, help="epochs between checkpoints (default 50)")
     rep.add_argument("--no-report", action="store_true", help="only run; `hgrail report DIR` later")
     _backend_options(rep)
+    _robot_option(rep)
     res = sub.add_parser("resume", help="continue an interrupted `hgrail reproduce` or `hgrail sweep`")
     res.add_argument("out", type=Path, help="the experiment or sweep folder")
     res.add_argument("--jobs", type=int, default=None)
@@ -76,6 +80,7 @@ def _build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--checkpoint-every", type=int, default=50, help="epochs between checkpoints (default 50)")
     swp.add_argument("--no-report", action="store_true", help="only run; `hgrail report DIR` later")
     _backend_options(swp)
+    _robot_option(swp)
     ref = sub.add_parser("compare-reference",
                          help="the icdl2022 preset (and full H-GRAIL) vs the authors' own code on icdl2022-reach")
     ref.add_argument("--out", type=Path, required=True, help="experiment folder (re-run to resume)")
@@ -104,7 +109,15 @@ def _build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", type=Path, required=True, help="TOML file to write")
     gen.add_argument("--overwrite", action="store_true")
     _add_render(sub)
+    from .robot.commands import add_robot_parser
+
+    add_robot_parser(sub)
     return parser
+
+
+def _robot_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--robot", type=Path, default=None, metavar="ROBOT.toml",
+                        help="run on the UR5e cell of this robot file (hgrail/UR5eReal-v0), one run at a time")
 
 
 def _add_render(sub: argparse._SubParsersAction) -> None:
@@ -139,9 +152,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, _interrupt)  # a batch scheduler's stop: as Ctrl-C, resumable
         handler = {"demo": _demo, "run": _run, "reproduce": _reproduce, "resume": _resume, "report": _report,
                    "compare-reference": _compare_reference, "scenario": _scenario, "sweep": _sweep,
-                   "render": _render}[args.command]
+                   "render": _render, "robot": _robot}[args.command]
         return handler(args)
-    except (UsageError, ScenarioError, ConfigError, RuntimeError) as err:
+    except SafetyStop as err:
+        print(f"hgrail: {err}; the trial ended and the run is paused at its last checkpoint; check the cell, "
+              f"then continue with: hgrail resume {args.out}", file=sys.stderr)
+        return 3
+    except (UsageError, ScenarioError, ConfigError, RuntimeError, RobotFileError) as err:
         # RuntimeError covers ExperimentError and CheckpointError: problems of the folder, not bugs
         print(f"hgrail: error: {err}", file=sys.stderr)
         return 2
@@ -157,6 +174,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 _RESUMABLE = ("reproduce", "resume", "sweep", "compare-reference")
+
+
+def _robot(args: argparse.Namespace) -> int:
+    from .robot.commands import robot_command
+
+    return robot_command(args)
 
 
 # --- scenario ---------------------------------------------------------------------------------
@@ -244,6 +267,10 @@ def _run(args: argparse.Namespace) -> int:
 
     config = experiment_config(args)
     out: Path = args.out
+    if args.robot is not None:
+        from .robot.commands import run_on_robot
+
+        return run_on_robot(config, out, args.robot, [(config, out)], _overrides(args.set))
     if out.exists() and any(out.iterdir()) and not args.overwrite:
         raise UsageError(f"{out} already holds files; choose another --out or pass --overwrite")
 
@@ -366,13 +393,25 @@ def _counts(status) -> None:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    return _execute(args, _plan(args), not args.no_report)
+    plan = _plan(args)
+    if args.robot is not None:
+        from .experiment.reproduce import prepare_folder, run_folder
+        from .robot.commands import run_on_robot
+
+        prepare_folder(args.out, plan)
+        configs = plan.configs()
+        run_on_robot(configs[0], args.out, args.robot, [(c, run_folder(args.out, c)) for c in configs])
+        return _report(argparse.Namespace(out=args.out)) if not args.no_report else 0
+    return _execute(args, plan, not args.no_report)
 
 
 def _resume(args: argparse.Namespace) -> int:
     from .experiment.reproduce import load_plan
     from .experiment.sweep import SWEEP_FILE, load_cells
+    from .robot.commands import ROBOT_FILE, resume_on_robot
 
+    if (args.out / ROBOT_FILE).exists():
+        return resume_on_robot(args.out)
     if (args.out / SWEEP_FILE).exists():
         return _run_cells(args, _backend(args), load_cells(args.out), report=not args.no_report)
     return _execute(args, load_plan(args.out), not args.no_report)
@@ -383,7 +422,15 @@ def _sweep(args: argparse.Namespace) -> int:
 
     sweep = load_sweep(args.file)
     backend = _backend(args)  # bad options fail before any folder is written
-    return _run_cells(args, backend, prepare_sweep(args.out, sweep), report=not args.no_report)
+    cells = prepare_sweep(args.out, sweep)
+    if args.robot is not None:
+        from .experiment.sweep import sweep_tasks
+        from .robot.commands import run_on_robot
+
+        tasks, _ = sweep_tasks(args.out, cells)
+        run_on_robot(tasks[0][0], args.out, args.robot, tasks)
+        return _report(argparse.Namespace(out=args.out)) if not args.no_report else 0
+    return _run_cells(args, backend, cells, report=not args.no_report)
 
 
 def _run_cells(args: argparse.Namespace, backend, cells, report: bool) -> int:

@@ -10,9 +10,9 @@ from typing import Any
 
 import gymnasium as gym
 
-from ..scenarios import Scenario, load_scenario
+from ..scenarios import Scenario, ScenarioError, load_scenario
 
-__all__ = ["ENV_IDS", "make_env"]
+__all__ = ["ENV_IDS", "REAL_ENV_ID", "make_env"]
 
 # scenario ``env`` key -> (Gymnasium id, entry point, default scenario)
 ENV_IDS = {
@@ -21,13 +21,24 @@ ENV_IDS = {
     "reach2d": ("hgrail/Reach2D-v0", "hgrail.envs.reach2d_v0:Reach2DEnv", "icdl2022-reach"),
 }
 
+# The same tabletop on a real UR5e cell (or `hgrail robot simulate`): a scenario plus a robot file.
+REAL_ENV_ID = "hgrail/UR5eReal-v0"
+
 for _env_id, _entry, _default in ENV_IDS.values():
     if _env_id not in gym.registry:
         gym.register(_env_id, entry_point=_entry, kwargs={"scenario": _default})
+if REAL_ENV_ID not in gym.registry:
+    gym.register(REAL_ENV_ID, entry_point="hgrail.envs.ur5e_real_v0:UR5eRealEnv",
+                 kwargs={"scenario": "rldm2025-tabletop"})
 
 
-def make_env(scenario: str | Scenario, **kwargs: Any) -> gym.Env:
-    """Make the registered env that ``scenario`` targets (``env`` key of the file)."""
+def make_env(scenario: str | Scenario, robot: str | None = None, **kwargs: Any) -> gym.Env:
+    """Make the registered env that ``scenario`` targets (``env`` key of the file); with a robot file,
+    the real cell (a tabletop scenario only)."""
     loaded = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if robot is not None:
+        if loaded.env != "tabletop":
+            raise ScenarioError(f"{loaded.source}: env: the real robot runs tabletop scenarios, not {loaded.env!r}")
+        return gym.make(REAL_ENV_ID, scenario=loaded, robot=robot, disable_env_checker=True, **kwargs)
     env_id = ENV_IDS[loaded.env][0]
     return gym.make(env_id, scenario=loaded, disable_env_checker=True, **kwargs)

@@ -56,8 +56,9 @@ def scaled_phase_starts(scenario: Scenario, epochs: int) -> list[int]:
 class Run:
     """One system on one scenario with one seed, advanced epoch by epoch."""
 
-    def __init__(self, config: ExperimentConfig) -> None:
+    def __init__(self, config: ExperimentConfig, robot: str | None = None) -> None:
         self.config = config
+        self.robot = robot  #: robot file: the run drives a real (or simulated) UR5e cell
         self.scenario = load_scenario(config.scenario)
         self.epochs = config.epochs or self.scenario.epochs
         self.starts = scaled_phase_starts(self.scenario, self.epochs)
@@ -169,7 +170,8 @@ class Run:
     # --- checkpoints: the env is stored as its exact state, and rebuilt --------------------------
     def _make_env(self) -> GroundTruthRecorder:
         # The bare env: gymnasium.make's order-enforcing wrapper costs more per step than it protects here.
-        return GroundTruthRecorder(make_env(self.scenario, image_noise=self.config.image_noise).unwrapped)
+        env = make_env(self.scenario, robot=getattr(self, "robot", None), image_noise=self.config.image_noise)
+        return GroundTruthRecorder(env.unwrapped)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()

@@ -122,16 +122,26 @@ def is_finished(folder: Path, config: ExperimentConfig) -> bool:
 
 
 def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progress: Any = None,
-            key: Any = None) -> str:
+            key: Any = None, robot: str | None = None) -> str:
     """Run (or resume) one run to its end; the body of a worker process.
 
-    ``progress`` (a queue) receives ``(key, Run.progress())`` at most twice a second.
+    ``progress`` (a queue) receives ``(key, Run.progress())`` at most twice a second. With a ``robot``
+    file the run drives that cell; a safety stop leaves the last checkpoint as it is and propagates.
     """
     if is_finished(folder, config):
         return "skipped"
     folder.mkdir(parents=True, exist_ok=True)
     checkpoint = folder / "checkpoint.pkl"
-    run = load_checkpoint(checkpoint, config) if checkpoint.exists() else Run(config)
+    run = load_checkpoint(checkpoint, config) if checkpoint.exists() else Run(config, robot)
+    try:
+        return _advance(run, folder, checkpoint, checkpoint_every, progress, key)
+    finally:
+        if robot is not None:
+            run.env.close()
+
+
+def _advance(run: Run, folder: Path, checkpoint: Path, checkpoint_every: int, progress: Any, key: Any) -> str:
+    config = run.config
     resumed, last_sent = run.epoch > 0, time.monotonic()
     if progress is not None:  # at once: the backend learns that this run has started
         progress.put((key, run.progress()))

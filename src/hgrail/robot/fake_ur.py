@@ -198,28 +198,22 @@ class FakeUR:
                 f.write((self._answer(line) + "\n").encode())
 
     def _answer(self, line: str) -> str:
+        """The dashboard commands that ur_rtde and hgrail send (UR's dashboard server manual)."""
         with self.registers.lock:
-            if line == "PolyscopeVersion":
-                return "URSoftware {}.{}.{}.{} (hgrail loopback)".format(*VERSION)
-            if line == "get serial number":
-                return "20000000000"
-            if line in ("safetystatus", "safetymode"):
-                name = "NORMAL" if self.safety == NORMAL else "PROTECTIVE_STOP"
-                return f"{line.capitalize()}: {name}"
-            if line == "robotmode":
-                return "Robotmode: RUNNING"
-            if line == "running":
-                return f"Program running: {str(self.runtime == PLAYING).lower()}"
-            if line == "is in remote control":
-                return "true"
+            safety = "NORMAL" if self.safety == NORMAL else "PROTECTIVE_STOP"
+            fixed = {"PolyscopeVersion": "URSoftware {}.{}.{}.{} (hgrail loopback)".format(*VERSION),
+                     "get serial number": "20000000000", "robotmode": "Robotmode: RUNNING",
+                     "safetystatus": f"Safetystatus: {safety}", "safetymode": f"Safetymode: {safety}",
+                     "running": f"Program running: {str(self.runtime == PLAYING).lower()}",
+                     "is in remote control": "true", "close safety popup": "closing safety popup"}
+            if line in fixed:
+                return fixed[line]
             if line == "unlock protective stop":
                 if self.safety == PROTECTIVE:
                     self.safety = NORMAL
                     self.log("protective stop released")
                     self._publish()
                 return "Protective stop releasing"
-            if line == "close safety popup":
-                return "closing safety popup"
             if line == "stop":
                 self._halt()
                 self.runtime = STOPPED

@@ -69,12 +69,13 @@ class _LineClient:
     def __init__(self, host: str, port: int, what: str, fix: str) -> None:
         probe(host, port, what, fix)
         self.sock = socket.create_connection((host, port), timeout=5.0)
-        self.file = self.sock.makefile("rwb", buffering=0)
+        self.file = self.sock.makefile("rwb")
         self.what = what
 
     def ask(self, line: str) -> str:
         try:
             self.file.write(line.encode() + b"\n")
+            self.file.flush()
             return self.file.readline().decode().strip()
         except OSError as err:
             raise RobotError(f"lost the {self.what} ({err}); check it and resume") from None
@@ -186,8 +187,20 @@ class URLink:
             raise SafetyStop(f"{why} at tool position {_xyz(self.tcp())}")
         return True
 
-    def set_light(self, output: int, on: bool) -> None:
-        self.io.setStandardDigitalOut(output, on)
+    def set_lights(self, outputs: dict[int, bool]) -> None:
+        """Set digital outputs; return once the controller reports them (a light is then really on)."""
+        for output, on in outputs.items():
+            if bool(self.outputs() >> output & 1) != on:
+                self.io.setStandardDigitalOut(output, on)
+        deadline = time.monotonic() + 1.0
+        while any(bool(self.outputs() >> k & 1) != on for k, on in outputs.items()):
+            if time.monotonic() > deadline:
+                raise RobotError("the controller did not switch the button lights in 1 s; check the wiring "
+                                 "and buttons.light in the robot file")
+            time.sleep(0.0005)
+
+    def outputs(self) -> int:
+        return int(self.receive.getActualDigitalOutputBits())
 
     def release_protective_stop(self) -> None:
         """A protective stop left from the last session is released (the operator has checked the cell)."""
@@ -206,8 +219,9 @@ class URLink:
             pass
 
     def close(self) -> None:
+        """Stop the arm, then the control script, then every connection."""
         self._stop.set()
-        for closing in (self.control.stopScript, self.control.disconnect, self.receive.disconnect,
+        for closing in (self.stop, self.control.stopScript, self.control.disconnect, self.receive.disconnect,
                         self.io.disconnect, self.gripper.close, self.dashboard.disconnect):
             try:
                 closing()

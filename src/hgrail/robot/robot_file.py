@@ -176,7 +176,7 @@ def init_text(host: str, scenario: Scenario) -> str:
         "port = 63352",
         "",
         "[camera]",
-        (f'source = "simulator"   # perception comes from `hgrail robot simulate`, not a camera; use "camera" '
+        ('source = "simulator"   # perception comes from `hgrail robot simulate`, not a camera; use "camera" '
          "on a real cell" if simulated else 'source = "camera"      # a camera looking at the table'),
         "index = 0              # OpenCV camera index",
         'calibration = "camera.npz"   # written by `hgrail robot calibrate`',

@@ -42,6 +42,7 @@ class SimWorld:
         self.lock = threading.RLock()
         self.digital_outputs = 0
         self.absent: frozenset[str] = frozenset()
+        self._frames: dict[tuple[WorldState, frozenset[str]], NDArray[np.uint8]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -112,9 +113,11 @@ class SimWorld:
             placed = frozenset((c, box) for c in self.twin._cylinders if c != self.held
                                for box, xy in homes.items() if box in self.twin._boxes
                                and math.dist(self.where[c][:2], xy) < 1e-9)
-            state = WorldState(self.lit(), self.held, placed)
-            return draw_scene(self.twin.scene.camera, self.scenario.objects, state, self.absent,
-                              self.twin.scene.background, self.twin.scene.alpha_off)
+            key = (WorldState(self.lit(), self.held, placed), self.absent)
+            if key not in self._frames:  # a frame depends only on the discrete state: draw each once
+                self._frames[key] = draw_scene(self.twin.scene.camera, self.scenario.objects, *key,
+                                               self.twin.scene.background, self.twin.scene.alpha_off)
+            return self._frames[key]
 
 
 def _near(obj: tuple[float, ...], tcp: tuple[float, ...], r2: float) -> bool:

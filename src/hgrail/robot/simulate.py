@@ -24,8 +24,8 @@ import sys
 import threading
 
 from .fake_ur import FakeUR
-from .rtde_server import listen, serve_forever
 from .robot_file import RobotFile
+from .rtde_server import listen, serve_forever
 from .sim_world import SimWorld
 
 __all__ = ["simulate", "HOST", "PORTS"]
@@ -69,9 +69,10 @@ class _Gripper:
 
 def _line_server(answer):
     def handle(conn: socket.socket) -> None:
-        with conn, conn.makefile("rwb", buffering=0) as f:
+        with conn, conn.makefile("rwb") as f:
             for raw in f:
                 f.write((answer(raw.decode(errors="replace").strip()) + "\n").encode())
+                f.flush()
     return handle
 
 
