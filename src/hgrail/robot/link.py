@@ -81,6 +81,7 @@ class _LineClient:
             raise RobotError(f"lost the {self.what} ({err}); check it and resume") from None
 
     def close(self) -> None:
+        self.file.close()
         self.sock.close()
 
 
@@ -131,6 +132,15 @@ class URLink:
               "`hgrail robot simulate` for 127.0.0.1)"
         for port, what in ((30004, "RTDE interface"), (29999, "dashboard server"), (30003, "script port")):
             probe(host, port, f"UR controller's {what}", fix)
+        try:
+            self._connect(host, fix, dashboard_client, rtde_control, rtde_io, rtde_receive)
+        except RuntimeError as err:  # ur_rtde's own errors: something answers, but not a UR controller
+            if isinstance(err, RobotError):
+                raise
+            raise RobotError(f"cannot reach the UR controller at {host} ({err}); {fix}") from None
+
+    def _connect(self, host: str, fix: str, dashboard_client, rtde_control, rtde_io, rtde_receive) -> None:
+        robot = self.robot
         self.dashboard = dashboard_client.DashboardClient(host)
         self.dashboard.connect()
         self.receive = rtde_receive.RTDEReceiveInterface(host, -1.0, _RECEIVE)

@@ -1,0 +1,146 @@
+"""The real-robot path without a robot: ur_rtde's own client against `hgrail robot simulate` over TCP."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rtde_control")
+
+from scripted import tabletop_do  # noqa: E402
+
+from hgrail.envs.tabletop_v0 import TabletopEnv  # noqa: E402
+from hgrail.robot.link import SafetyLayer  # noqa: E402
+from hgrail.robot.robot_file import init_text, load_robot  # noqa: E402
+
+HGRAIL = [sys.executable, "-m", "hgrail.cli"]
+
+
+@pytest.fixture(scope="module")
+def robot_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("robot") / "robot.toml"
+    subprocess.run([*HGRAIL, "robot", "init", "--host", "127.0.0.1", "--out", str(path)], check=True,
+                   capture_output=True)
+    return path
+
+
+@pytest.fixture()
+def simulator():
+    proc = subprocess.Popen([*HGRAIL, "robot", "simulate"], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "listening on 127.0.0.1"
+    yield proc
+    proc.terminate()
+    proc.wait(5)
+    proc.stdout.close()
+
+
+class _Recorder:
+    """The twin, recording every action the scripted policy takes."""
+
+    def __init__(self, env):
+        self.env, self.actions = env, []
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def step(self, action):
+        self.actions.append(np.array(action, dtype=np.float32))
+        return self.env.step(action)
+
+
+def test_scripted_goals_give_the_twins_events_through_ur_rtde(simulator, robot_file):
+    from hgrail.envs.ur5e_real_v0 import UR5eRealEnv
+
+    twin = TabletopEnv("rldm2025-tabletop")
+    rec = _Recorder(twin)
+    twin.reset(seed=3)
+    for name in ["green_button", "orange_button", "blue_button", "red_cylinder", "square_box"]:
+        tabletop_do(rec, name)
+    twin.reset(seed=3)
+    real = UR5eRealEnv("rldm2025-tabletop", robot=str(robot_file))
+    try:
+        real.reset(seed=3)
+        events = {"twin": [], "real": []}
+        for action in rec.actions:
+            for key, env in (("twin", twin), ("real", real)):
+                obs, _, _, _, info = env.step(action)
+                events[key] += info["events"]
+                obs_of = obs if key == "real" else None
+            twin_obs = twin._observation()
+            np.testing.assert_allclose(obs_of["perception"], twin_obs["perception"], atol=1e-9)
+        assert events["real"] == events["twin"] == ["G2", "G1", "G3", "G4", "G5"]
+        # A snapshot restored on the cell: the scripted reset puts the cylinder back where the scene says.
+        snap = real.get_state()
+        real.reset(seed=4)
+        assert real.scene.state.placed == frozenset()
+        real.set_state(snap)
+        assert ("red_cylinder", "square_box") in real.scene.state.placed
+        assert np.allclose(real.ee, snap["ee"])
+    finally:
+        real.close()
+
+
+def test_safety_layer_clamps_and_refuses(robot_file):
+    robot = load_robot(robot_file, "rldm2025-tabletop")
+    layer = SafetyLayer(robot)
+    low, high = np.array(robot.box[0]), np.array(robot.box[1])
+    assert layer.target([10.0, -10.0, 0.1]) == [high[0], low[1], 0.1]
+    assert layer.target([np.nan, 0.5, 0.1]) is None and layer.refused == 1
+    assert layer.target([np.inf, 0.5, 0.1]) is None and layer.refused == 2
+
+
+def test_outside_box_target_never_reaches_the_controller(simulator, robot_file):
+    from hgrail.robot.link import URLink
+
+    robot = load_robot(robot_file, "rldm2025-tabletop")
+    link = URLink(robot)
+    try:
+        link.move([5.0, 5.0, -1.0])
+        x, y, z = link.tcp()
+        assert (x, y, z) == (robot.box[1][0], robot.box[1][1], robot.box[0][2])
+        assert not link.move([float("nan"), 0.5, 0.1])
+        assert link.tcp() == (x, y, z)
+    finally:
+        link.close()
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("host = 1", "host: expected str"),
+    ("not toml [", "not valid TOML"),
+])
+def test_bad_robot_file_is_one_line_exit_2(tmp_path, text, needle):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text)
+    out = subprocess.run([*HGRAIL, "robot", "check", "--robot", str(bad)], capture_output=True, text=True)
+    assert out.returncode == 2 and needle in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_bad_value_in_robot_file(tmp_path, robot_file):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(robot_file.read_text().replace("speed = 0.25", "speed = 7.0"))
+    out = subprocess.run([*HGRAIL, "robot", "check", "--robot", str(bad)], capture_output=True, text=True)
+    assert out.returncode == 2 and "limits.speed" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_unreachable_host_fails_fast(tmp_path):
+    scenario_text = init_text("10.255.255.1", TabletopEnv("rldm2025-tabletop").scenario)
+    path = tmp_path / "far.toml"
+    path.write_text(scenario_text)
+    t0 = time.monotonic()
+    out = subprocess.run([*HGRAIL, "robot", "check", "--robot", str(path)], capture_output=True, text=True,
+                         timeout=30)
+    assert time.monotonic() - t0 < 10
+    assert out.returncode == 2 and "cannot reach" in out.stdout + out.stderr
+
+
+def test_nothing_listening_on_localhost_fails_fast(robot_file, tmp_path):
+    t0 = time.monotonic()
+    out = subprocess.run([*HGRAIL, "run", "--robot", str(robot_file), "--out", str(tmp_path / "run"), "--epochs", "1"],
+                         capture_output=True, text=True, timeout=30)
+    assert time.monotonic() - t0 < 10
+    assert out.returncode == 2 and "cannot reach" in out.stderr and len(out.stderr.strip().splitlines()) == 1
