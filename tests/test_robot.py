@@ -12,11 +12,10 @@ import pytest
 
 pytest.importorskip("rtde_control")
 
-from scripted import tabletop_do  # noqa: E402
-
 from hgrail.envs.tabletop_v0 import TabletopEnv  # noqa: E402
 from hgrail.robot.link import SafetyLayer  # noqa: E402
 from hgrail.robot.robot_file import init_text, load_robot  # noqa: E402
+from scripted import tabletop_do  # noqa: E402
 
 HGRAIL = [sys.executable, "-m", "hgrail.cli"]
 
