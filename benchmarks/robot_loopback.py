@@ -1,11 +1,17 @@
 """Steps per second of hgrail/UR5eReal-v0 through `hgrail robot simulate` (ur_rtde over TCP), beside the twin's.
 
 Usage: python benchmarks/robot_loopback.py [--steps N]   (starts and stops its own simulator)
+
+Random actions, a partial reset every 70 steps (an epoch of the default protocol). Printed: wall time,
+steps/s, CPU time of this process and of the simulator, and the hypervisor's steal share meanwhile.
+The simulator completes a move at once: the figure is the cost of the path (ur_rtde, TCP, the fake
+controller), not of an arm; a real UR5e at 0.25 m/s manages about 5 steps/s (docs/real-robot.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -13,24 +19,20 @@ import time
 from pathlib import Path
 
 import numpy as np
+from reproduce_speed import cpu_counters, steal_share
 
 from hgrail.envs.tabletop_v0 import TabletopEnv
 
 
-def rate(env, actions) -> tuple[float, float]:
+def rate(env, actions) -> tuple[float, float, str]:
+    """Wall seconds, CPU seconds of this process, steal share."""
     env.reset(seed=0)
-    wall, cpu = time.perf_counter(), time.process_time()
+    counters, wall, cpu = cpu_counters(), time.perf_counter(), time.process_time()
     for i, a in enumerate(actions):
         env.step(a)
         if i % 70 == 69:
             env.reset(options={"partial": True})
-    return len(actions) / (time.perf_counter() - wall), time.process_time() - cpu
-
-
-def steal() -> float:
-    with open("/proc/stat") as f:
-        fields = [int(v) for v in f.readline().split()[1:]]
-    return fields[7] / sum(fields) if len(fields) > 7 else 0.0
+    return time.perf_counter() - wall, time.process_time() - cpu, steal_share(counters, cpu_counters())
 
 
 def main() -> None:
@@ -50,18 +52,20 @@ def main() -> None:
             from hgrail.envs.ur5e_real_v0 import UR5eRealEnv
 
             real = UR5eRealEnv("rldm2025-tabletop", robot=str(robot))
-            s0 = steal()
-            loop, loop_cpu = rate(real, actions)
+            loop = rate(real, actions)
             real.close()
         finally:
             sim.terminate()
             sim.wait()
             sim.stdout.close()
-    twin, twin_cpu = rate(TabletopEnv("rldm2025-tabletop"), actions)
-    print(f"{'env':<40}{'steps/s':>10}{'cpu s':>8}")
-    print(f"{'UR5eReal-v0 via simulate (ur_rtde, TCP)':<40}{loop:>10,.0f}{loop_cpu:>8.2f}")
-    print(f"{'Tabletop-v0 (the twin)':<40}{twin:>10,.0f}{twin_cpu:>8.2f}")
-    print(f"host steal share (since boot, at start): {100 * s0:.1f}%")
+    sim_cpu = os.times().children_user + os.times().children_system
+    twin = rate(TabletopEnv("rldm2025-tabletop"), actions)
+    print(f"{args.steps} steps, random actions")
+    print(f"{'env':<42}{'wall s':>8}{'steps/s':>10}{'cpu s':>8}{'steal':>7}")
+    for name, (wall, cpu, stolen) in (("UR5eReal-v0 via simulate (ur_rtde, TCP)", loop),
+                                      ("Tabletop-v0 (the twin)", twin)):
+        print(f"{name:<42}{wall:>8.2f}{args.steps / wall:>10,.0f}{cpu:>8.2f}{stolen:>7}")
+    print(f"simulator process CPU (whole life, incl. start-up): {sim_cpu:.2f} s")
 
 
 if __name__ == "__main__":

@@ -143,3 +143,19 @@ def test_nothing_listening_on_localhost_fails_fast(robot_file, tmp_path):
                          capture_output=True, text=True, timeout=30)
     assert time.monotonic() - t0 < 10
     assert out.returncode == 2 and "cannot reach" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_a_second_link_in_the_same_process_keeps_the_watchdog_fed(simulator, robot_file):
+    from hgrail.robot.link import URLink
+
+    robot = load_robot(robot_file, "rldm2025-tabletop")
+    first = URLink(robot)
+    first.move([0.1, 0.5, 0.1])
+    first.close()
+    second = URLink(robot)
+    try:
+        del first  # ur_rtde's destructors used to run here, starving the new link's kicks past the watchdog
+        time.sleep(1.5 / robot.watchdog_hz)  # three watchdog periods with no command but the kicks
+        assert second.move([0.0, 0.5, 0.1]) and second.tcp() == (0.0, 0.5, 0.1)
+    finally:
+        second.close()

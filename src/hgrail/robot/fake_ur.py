@@ -5,8 +5,10 @@ What ``RTDEControlInterface`` needs (ur_rtde 1.6.5, measured; command numbers fr
 uploads): the script arrives on the script port and the program is then PLAYING (``runtime_state`` 2);
 ``output_int_register_0`` = 1 means ready; a command id in ``input_int_register_0`` is executed and
 answered with 2 (done); the client then writes 0 and waits for 1 again. Move arguments are in
-``input_double_register_0..7`` (pose, speed, acceleration). While a move runs the script is blocked: the
-watchdog kicks (command 0) that arrive meanwhile change nothing.
+``input_double_register_0..7`` (pose, speed, acceleration), ``input_int_register_1`` = 1 for an asynchronous
+move: it is answered done at once and goes on while the script takes further commands (a new move replaces
+it, as the script kills its move thread). While a synchronous move runs the script is blocked: the
+watchdog kicks (``kickWatchdog`` writes command 0) that arrive meanwhile change nothing.
 
 Safety as a real controller: a protective stop (injected with ``protective_stop_at``, or a command) halts
 the tool where it is and stops the program; the dashboard's ``unlock protective stop`` clears it. The RTDE
@@ -16,6 +18,7 @@ than its period.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import socket
 import threading
@@ -64,11 +67,13 @@ class FakeUR:
         self.t0 = time.monotonic()
         self.executing = False
         self.motion: tuple[list[float], list[float], float, float] | None = None  # start, goal, t_start, duration
+        self.blocking = False  # the running move is synchronous: the script waits for it
         self.watchdog_period = 0.0
         self.last_kick = 0.0
         self.safety = NORMAL
         self.runtime = STOPPED
         self.pose = [*world.tcp, math.pi, 0.0, 0.0]  # tool pointing down
+        self.speed = [0.0] * 6
         self._publish()
 
     # --- servers ------------------------------------------------------------------------------
@@ -88,6 +93,7 @@ class FakeUR:
         stopped = self.safety != NORMAL
         v.update({
             "actual_TCP_pose": list(self.pose), "target_TCP_pose": list(self.pose),
+            "actual_TCP_speed": list(self.speed),
             "robot_mode": _RUNNING_MODE, "safety_mode": self.safety,
             "safety_status_bits": _BIT_PROTECTIVE if stopped else _BIT_NORMAL,
             "runtime_state": self.runtime,
@@ -120,7 +126,7 @@ class FakeUR:
         if "input_int_register_0" not in names:
             return
         self.last_kick = time.monotonic()
-        if self.runtime != PLAYING or self.motion is not None:  # the script is blocked in a synchronous move
+        if self.runtime != PLAYING or self.motion is not None and self.blocking:  # blocked in a synchronous move
             return
         cmd = values["input_int_register_0"]
         if cmd == 0:
@@ -136,7 +142,7 @@ class FakeUR:
         if cmd == MOVEL:
             goal = [float(values.get(f"input_double_register_{i}", 0.0)) for i in range(6)]
             speed = float(values.get("input_double_register_6", 0.25))
-            self._move(goal, speed)  # hgrail moves synchronously; asynchronous moves are not simulated
+            self._move(goal, speed, asynchronous=values.get("input_int_register_1") == 1)
             return
         if cmd in (STOPL, STOPJ):
             self._halt()
@@ -152,13 +158,17 @@ class FakeUR:
             self.runtime = STOPPED
         values["output_int_register_0"] = 2  # done
 
-    def _move(self, goal: list[float], speed: float) -> None:
+    def _move(self, goal: list[float], speed: float, asynchronous: bool) -> None:
         self.moves += 1
         if not all(math.isfinite(g) for g in goal):
             self._protective_stop("non-finite target")  # a real controller refuses it too
             return
+        if self.motion is not None:
+            self._advance(time.monotonic())  # a move in progress is replaced from where the tool is now
         duration = math.dist(self.pose[:3], goal[:3]) / max(speed, 1e-6) if self.realtime else 0.0
-        self.motion = (list(self.pose), goal, time.monotonic(), duration)
+        self.motion, self.blocking = (list(self.pose), goal, time.monotonic(), duration), not asynchronous
+        if asynchronous:
+            self.registers.values["output_int_register_0"] = 2  # done: the move goes on in its own thread
         if self.moves == self.protective_stop_at:
             self.motion = (list(self.pose), goal, time.monotonic() - duration / 2, duration)
             self._advance(time.monotonic(), fraction=0.5)
@@ -172,13 +182,15 @@ class FakeUR:
         f = fraction if fraction is not None else (1.0 if duration <= 0 else min(1.0, (now - t_start) / duration))
         self.pose = [a + f * (b - a) for a, b in zip(start, goal)]
         self.world.move_tool(self.pose[:3])
+        self.speed = [(b - a) / duration for a, b in zip(start, goal)] if 0 < f < 1 else [0.0] * 6
         if f >= 1.0:
             self.motion = None
-            self.registers.values["output_int_register_0"] = 2
+            if self.blocking:
+                self.registers.values["output_int_register_0"] = 2
         self._publish()
 
     def _halt(self) -> None:
-        self.motion = None
+        self.motion, self.speed = None, [0.0] * 6
 
     def _protective_stop(self, why: str) -> None:
         self._halt()
@@ -188,7 +200,7 @@ class FakeUR:
 
     # --- dashboard server (29999) and script ports ----------------------------------------------
     def _dashboard(self, conn: socket.socket) -> None:
-        with conn, conn.makefile("rwb", buffering=0) as f:
+        with conn, conn.makefile("rwb", buffering=0) as f, contextlib.suppress(OSError):  # a client may reset
             f.write(b"Connected: Universal Robots Dashboard Server\n")
             for raw in f:
                 line = raw.decode(errors="replace").strip()

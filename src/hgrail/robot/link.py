@@ -4,11 +4,15 @@ gripper, a camera (or the simulator's perception port), and the safety layer in 
 Motion goes through ``RTDEControlInterface.moveL`` (its control script and register handshake, which
 ``hgrail robot simulate`` answers faithfully), state through ``RTDEReceiveInterface``, the button lights
 through ``RTDEIOInterface``. A daemon thread kicks the controller's RTDE watchdog: when hgrail dies or
-hangs, the controller stops the arm.
+hangs, the controller stops the arm. Moves are asynchronous and waited for here, so that the kicks go on
+while the arm travels (a synchronous ``moveL`` blocks the script, and a long reset travel would outlast
+the watchdog). Every control call holds one lock: ur_rtde's command handshake is not thread-safe, and a
+kick written between a command and its "done" makes the client miss the "done".
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -25,8 +29,10 @@ __all__ = ["RobotError", "SafetyStop", "SafetyLayer", "URLink", "probe", "TOOL_D
 log = logging.getLogger("hgrail.robot")
 TOOL_DOWN = (math.pi, 0.0, 0.0)  # tool z axis pointing at the table (rotation vector)
 CONNECT_TIMEOUT = 2.0  # s per port: an unreachable host fails in seconds, not after minutes of retries
-_RECEIVE = ["timestamp", "actual_TCP_pose", "actual_digital_input_bits", "actual_digital_output_bits",
-            "safety_mode", "safety_status_bits", "runtime_state", "robot_status_bits", "robot_mode"]
+ARRIVED = 5e-4  # m: a move is over when the tool is this close to the target and at rest
+_RECEIVE = ["timestamp", "actual_TCP_pose", "actual_TCP_speed", "actual_digital_input_bits",
+            "actual_digital_output_bits", "safety_mode", "safety_status_bits", "runtime_state", "robot_status_bits",
+            "robot_mode"]
 
 
 class RobotError(RuntimeError):
@@ -151,9 +157,10 @@ class URLink:
         self.io = rtde_io.RTDEIOInterface(host)
         self.control.setTcp(list(robot.tcp_offset))
         self.gripper = Gripper(host, robot.gripper_port)
-        self._stop = threading.Event()
+        self._lock, self._stop = threading.Lock(), threading.Event()
         self.control.setWatchdog(robot.watchdog_hz)
-        threading.Thread(target=self._kick, daemon=True).start()
+        self._kicker = threading.Thread(target=self._kick, daemon=True)
+        self._kicker.start()
 
     # --- state --------------------------------------------------------------------------------
     def fresh(self) -> None:
@@ -190,12 +197,33 @@ class URLink:
         target = self.safety.target(xyz)
         if target is None:
             return False
-        ok = self.control.moveL([*target, *TOOL_DOWN], self.safety.speed, self.safety.acceleration)
-        self.fresh()
-        if not ok or self.stopped():
-            why = self.stopped() or "the controller refused the move"
-            raise SafetyStop(f"{why} at tool position {_xyz(self.tcp())}")
+        start = self.tcp()
+        with self._lock:
+            ok = self.control.moveL([*target, *TOOL_DOWN], self.safety.speed, self.safety.acceleration, True)
+        if not ok:
+            self._raise_stop("the controller refused the move")
+        self._wait_until_at(target, math.dist(start, target))
         return True
+
+    def _wait_until_at(self, target: list[float], distance: float) -> None:
+        """Poll the controller until the tool rests at ``target``; a stop on the way raises SafetyStop."""
+        speed, accel = self.safety.speed, self.safety.acceleration
+        deadline = time.monotonic() + 2.0 * (distance / speed + speed / accel) + 1.0  # twice a trapezoid, + 1 s
+        while True:
+            self.fresh()
+            if self.stopped():
+                self._raise_stop("")
+            at_rest = max(abs(v) for v in self.receive.getActualTCPSpeed()[:3]) < 1e-3
+            if at_rest and math.dist(self.tcp(), target) < ARRIVED:
+                return
+            if time.monotonic() > deadline:
+                self.stop()
+                raise RobotError(f"the tool did not reach {_xyz(target)} in time (it is at {_xyz(self.tcp())}); "
+                                 "check the payload, the speed slider and the safety limits, then resume")
+
+    def _raise_stop(self, fallback: str) -> None:
+        why = self.stopped() or fallback
+        raise SafetyStop(f"{why} at tool position {_xyz(self.tcp())}")
 
     def set_lights(self, outputs: dict[int, bool]) -> None:
         """Set digital outputs; return once the controller reports them (a light is then really on)."""
@@ -223,28 +251,32 @@ class URLink:
 
     def stop(self) -> None:
         """Stop the arm now (Ctrl-C, end of a run)."""
-        try:
+        with self._lock, contextlib.suppress(RuntimeError):
             self.control.stopL(2.0)
-        except RuntimeError:
-            pass
 
     def close(self) -> None:
-        """Stop the arm, then the control script, then every connection."""
+        """Stop the arm, then the control script, then every connection; safe to call twice."""
+        if self._stop.is_set():
+            return
+        self.stop()
         self._stop.set()
-        for closing in (self.stop, self.control.stopScript, self.control.disconnect, self.receive.disconnect,
+        self._kicker.join()
+        for closing in (self.control.stopScript, self.control.disconnect, self.receive.disconnect,
                         self.io.disconnect, self.gripper.close, self.dashboard.disconnect):
-            try:
+            with contextlib.suppress(RuntimeError, OSError):
                 closing()
-            except (RuntimeError, OSError):
-                pass
+        # ur_rtde's destructors disconnect again and sleep holding the GIL: let them run now, not whenever
+        # this object is collected (a later link's watchdog thread would be starved meanwhile)
+        del self.control, self.receive, self.io, self.dashboard
 
     def _kick(self) -> None:
         period = 0.25 / self.robot.watchdog_hz
         while not self._stop.wait(period):
-            try:
-                self.control.kickWatchdog()
-            except RuntimeError:
-                return
+            with self._lock:
+                try:
+                    self.control.kickWatchdog()
+                except RuntimeError:
+                    return
 
 
 class SimCamera(_LineClient):
