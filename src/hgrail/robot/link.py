@@ -261,11 +261,10 @@ class URLink:
         self.stop()
         self._stop.set()
         self._kicker.join()
-        for closing in (self.control.stopScript, self.control.disconnect, self.receive.disconnect,
-                        self.io.disconnect, self.gripper.close, self.dashboard.disconnect):
+        for closing in (self.control.stopScript, self.gripper.close, self.dashboard.disconnect):
             with contextlib.suppress(RuntimeError, OSError):
                 closing()
-        # ur_rtde's destructors disconnect again and sleep holding the GIL: let them run now, not whenever
+        # ur_rtde's destructors disconnect (each sleeping 0.5 s, holding the GIL): run them now, not whenever
         # this object is collected (a later link's watchdog thread would be starved meanwhile)
         del self.control, self.receive, self.io, self.dashboard
 
