@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import queue
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -28,14 +31,50 @@ def robot_file(tmp_path_factory) -> Path:
     return path
 
 
+class _Simulator:
+    """`hgrail robot simulate` in a subprocess; its log lines are collected as they come."""
+
+    def __init__(self, *options: str) -> None:
+        self.proc = subprocess.Popen([*HGRAIL, "robot", "simulate", *options], stdout=subprocess.PIPE, text=True)
+        assert self.proc.stdout.readline().strip() == "listening on 127.0.0.1"
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.reader = threading.Thread(target=lambda: [self.lines.put(line) for line in self.proc.stdout])
+        self.reader.start()
+
+    def wait_for(self, start: str, timeout: float) -> str:
+        """The first log line beginning with ``start`` (fails after ``timeout`` seconds)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            line = self.lines.get(timeout=max(0.0, deadline - time.monotonic()))
+            if line.startswith(start):
+                return line
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        self.proc.wait(5)
+        self.reader.join(5)
+        self.proc.stdout.close()
+
+
 @pytest.fixture()
-def simulator():
-    proc = subprocess.Popen([*HGRAIL, "robot", "simulate"], stdout=subprocess.PIPE, text=True)
-    assert proc.stdout.readline().strip() == "listening on 127.0.0.1"
-    yield proc
-    proc.terminate()
-    proc.wait(5)
-    proc.stdout.close()
+def simulate():
+    """Start simulators with options; each is stopped at the end of the test."""
+    started = []
+
+    def start(*options: str) -> _Simulator:
+        if started:
+            started.pop().stop()  # one at a time: they listen on the same ports
+        started.append(_Simulator(*options))
+        return started[-1]
+
+    yield start
+    for sim in started:
+        sim.stop()
+
+
+@pytest.fixture()
+def simulator(simulate):
+    return simulate()
 
 
 class _Recorder:
@@ -159,3 +198,83 @@ def test_a_second_link_in_the_same_process_keeps_the_watchdog_fed(simulator, rob
         assert second.move([0.0, 0.5, 0.1]) and second.tcp() == (0.0, 0.5, 0.1)
     finally:
         second.close()
+
+
+# A short H-GRAIL run: 20 epochs, one evaluation epoch per goal every 10 epochs (the learning defaults
+# are unchanged); about 9,000 steps through ur_rtde.
+SHORT_RUN = ["--epochs", "20", "--set", "eval_epochs=1", "--set", "eval_every=10", "--quiet"]
+
+
+def _same_run_files(a: Path, b: Path) -> None:
+    """Every file byte for byte, meta.json but for its wall time."""
+    names = sorted(p.name for p in a.iterdir() if p.name not in ("meta.json", "robot.json"))
+    assert names == sorted(p.name for p in b.iterdir() if p.name not in ("meta.json", "robot.json"))
+    for name in names:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    meta_a, meta_b = (json.loads((d / "meta.json").read_text()) for d in (a, b))
+    assert meta_a.pop("wall_time_s") >= 0 and meta_b.pop("wall_time_s") >= 0
+    assert meta_a == meta_b
+
+
+def test_hgrail_run_on_the_cell_equals_the_twin_and_resumes_after_a_protective_stop(simulate, robot_file, tmp_path):
+    twin, cell, stopped = tmp_path / "twin", tmp_path / "cell", tmp_path / "stopped"
+    subprocess.run([*HGRAIL, "run", *SHORT_RUN, "--out", str(twin)], check=True, capture_output=True)
+    # 20 epochs of H-GRAIL through UR5eReal-v0 and ur_rtde: the twin's files, byte for byte.
+    simulate()
+    subprocess.run([*HGRAIL, "run", *SHORT_RUN, "--robot", str(robot_file), "--out", str(cell)], check=True,
+                   capture_output=True)
+    _same_run_files(twin, cell)
+    # A protective stop half-way through move 3000 (epoch 7 or so): exit 3, the checkpoint kept, told how to go on.
+    sim = simulate("--protective-stop-at", "3000")
+    out = subprocess.run([*HGRAIL, "run", *SHORT_RUN, "--robot", str(robot_file), "--out", str(stopped)],
+                         capture_output=True, text=True)
+    assert out.returncode == 3, out.stderr
+    assert "protective stop" in out.stderr and f"hgrail resume {stopped}" in out.stderr
+    assert "Traceback" not in out.stderr
+    assert sim.wait_for("protective stop: injected during move 3000", 5)
+    assert (stopped / "checkpoint.pkl").exists() and not (stopped / "meta.json").exists()
+    # The operator has checked the cell: resume on the same simulator, the stop still latched.
+    out = subprocess.run([*HGRAIL, "resume", str(stopped)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert sim.wait_for("protective stop released", 5)
+    _same_run_files(cell, stopped)
+    assert not (stopped / "checkpoint.pkl").exists()
+
+
+_MOVE_AND_HANG = """
+import sys
+from hgrail.robot.link import URLink
+from hgrail.robot.robot_file import load_robot
+link = URLink(load_robot(sys.argv[1], "rldm2025-tabletop"))
+link.move([-0.35, 0.5, 0.25])
+print("far side", flush=True)
+link.move([0.35, 0.5, 0.25])  # 0.7 m at 0.25 m/s: 2.8 s of motion, killed on the way
+"""
+
+
+def test_watchdog_stops_the_arm_when_hgrail_is_killed(simulate, robot_file):
+    import rtde_receive
+
+    sim = simulate("--realtime")
+    client = subprocess.Popen([sys.executable, "-c", _MOVE_AND_HANG, str(robot_file)], stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        assert client.stdout.readline().strip() == "far side"
+        time.sleep(0.5)  # on the way across
+        client.kill()
+        client.wait(5)
+    finally:
+        client.stdout.close()
+    t_kill = time.monotonic()
+    line = sim.wait_for("watchdog:", 5)
+    robot = load_robot(robot_file, "rldm2025-tabletop")
+    assert time.monotonic() - t_kill < 2.0 / robot.watchdog_hz + 0.5  # one period late at most, plus slack
+    receive = rtde_receive.RTDEReceiveInterface("127.0.0.1", -1.0, ["actual_TCP_pose"])
+    try:
+        x = receive.getActualTCPPose()[0]
+        time.sleep(0.5)
+        assert receive.getActualTCPPose()[0] == x  # standing still
+    finally:
+        receive.disconnect()
+    # stopped roughly where it was when the kicks ended: well short of the target
+    assert -0.35 < x < 0.35 - 0.25 * 0.5 and f"({x:.3f}," in line, line

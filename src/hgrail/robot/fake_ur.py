@@ -41,6 +41,7 @@ _BIT_NORMAL, _BIT_PROTECTIVE = 1 << 0, 1 << 2
 # robot_status_bits: power on, program running.
 _POWER_ON, _PROGRAM_RUNNING = 1 << 0, 1 << 1
 _RUNNING_MODE = 7  # robot_mode RUNNING
+_CYCLE = 0.002  # s: an e-Series controller's 500 Hz
 
 
 class FakeUR:
@@ -85,7 +86,15 @@ class FakeUR:
         threading.Thread(target=rtde.serve, daemon=True).start()
         for sock, handler in servers[1:]:
             threading.Thread(target=serve_forever, args=(sock, handler), daemon=True).start()
+        threading.Thread(target=self._clock, daemon=True).start()
         return [s for s, _ in servers]
+
+    def _clock(self) -> None:
+        """The controller's own cycle: the arm moves and the watchdog watches with no client connected."""
+        while True:
+            time.sleep(_CYCLE)
+            if self.motion is not None or self.watchdog_period:
+                self._tick()
 
     # --- state published over RTDE ------------------------------------------------------------
     def _publish(self) -> None:
@@ -182,7 +191,8 @@ class FakeUR:
         f = fraction if fraction is not None else (1.0 if duration <= 0 else min(1.0, (now - t_start) / duration))
         self.pose = [a + f * (b - a) for a, b in zip(start, goal)]
         self.world.move_tool(self.pose[:3])
-        self.speed = [(b - a) / duration for a, b in zip(start, goal)] if 0 < f < 1 else [0.0] * 6
+        moving = 0 < f < 1 and duration > 0
+        self.speed = [(b - a) / duration for a, b in zip(start, goal)] if moving else [0.0] * 6
         if f >= 1.0:
             self.motion = None
             if self.blocking:

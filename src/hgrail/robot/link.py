@@ -209,13 +209,15 @@ class URLink:
         """Poll the controller until the tool rests at ``target``; a stop on the way raises SafetyStop."""
         speed, accel = self.safety.speed, self.safety.acceleration
         deadline = time.monotonic() + 2.0 * (distance / speed + speed / accel) + 1.0  # twice a trapezoid, + 1 s
+        if distance < ARRIVED:
+            self.fresh()  # a package from before the move would look like one from after it
         while True:
-            self.fresh()
             if self.stopped():
                 self._raise_stop("")
             at_rest = max(abs(v) for v in self.receive.getActualTCPSpeed()[:3]) < 1e-3
             if at_rest and math.dist(self.tcp(), target) < ARRIVED:
                 return
+            time.sleep(0.0002)
             if time.monotonic() > deadline:
                 self.stop()
                 raise RobotError(f"the tool did not reach {_xyz(target)} in time (it is at {_xyz(self.tcp())}); "
@@ -252,7 +254,8 @@ class URLink:
     def stop(self) -> None:
         """Stop the arm now (Ctrl-C, end of a run)."""
         with self._lock, contextlib.suppress(RuntimeError):
-            self.control.stopL(2.0)
+            if self.control.isConnected():  # with a lost connection ur_rtde would wait minutes for an answer
+                self.control.stopL(2.0)
 
     def close(self) -> None:
         """Stop the arm, then the control script, then every connection; safe to call twice."""
@@ -261,7 +264,8 @@ class URLink:
         self.stop()
         self._stop.set()
         self._kicker.join()
-        for closing in (self.control.stopScript, self.gripper.close, self.dashboard.disconnect):
+        closings = [self.control.stopScript] if self.control.isConnected() else []
+        for closing in (*closings, self.gripper.close, self.dashboard.disconnect):
             with contextlib.suppress(RuntimeError, OSError):
                 closing()
         # ur_rtde's destructors disconnect (each sleeping 0.5 s, holding the GIL): run them now, not whenever

@@ -69,13 +69,17 @@ class Registers:
     """The controller's variables as one dict; sessions read outputs from it and write inputs into it.
 
     ``on_input`` is called (under the lock) with the names that a data package wrote, so the controller
-    reacts to a command at once; ``refresh`` before each output package (the controller's clock).
+    reacts to a command at once; ``refresh`` before each output package (the controller's clock). Every
+    session's ``wake`` event in ``listeners`` is set after an input: its next output package goes out at
+    once instead of a period later (a loopback controller may answer faster than a real one; the client
+    cannot tell, and a step costs a fraction of the 2 ms RTDE period instead of several periods).
     """
 
     def __init__(self, on_input: Callable[[set[str]], None], refresh: Callable[[], None]) -> None:
         self.values: dict[str, Any] = {}
         self.lock = threading.RLock()
         self.on_input, self.refresh = on_input, refresh
+        self.listeners: set[threading.Event] = set()
 
     def get(self, name: str, kind: str) -> Any:
         value = self.values.get(name)
@@ -88,6 +92,8 @@ class Registers:
         with self.lock:
             self.values.update(values)
             self.on_input(set(values))
+            for wake in self.listeners:
+                wake.set()
 
 
 def _pack(kind: int, payload: bytes) -> bytes:
@@ -106,7 +112,7 @@ class _Session:
         self.inputs: dict[int, tuple[list[str], str]] = {}
         self.output: tuple[list[str], list[str], str] | None = None
         self.period = 0.002
-        self.streaming = threading.Event()
+        self.streaming, self.wake = threading.Event(), threading.Event()
         self.closed = False
         self.send_lock = threading.Lock()
 
@@ -160,24 +166,30 @@ class _Session:
             self.registers.write(dict(zip(names, _group(values, fmt))))
 
     def _stream(self) -> None:
-        """Output packages at the recipe's frequency, as long as the session is started."""
-        next_at = time.monotonic()
-        while not self.closed:
-            self.streaming.wait()
-            if self.closed or self.output is None:
-                time.sleep(0.01)
-                continue
-            names, types, fmt = self.output
-            self.registers.refresh()
+        """Output packages at the recipe's frequency (and after each input), while the session is started."""
+        with self.registers.lock:
+            self.registers.listeners.add(self.wake)
+        try:
+            while not self.closed:
+                self.streaming.wait()
+                if self.closed or self.output is None:
+                    time.sleep(0.01)
+                    continue
+                self.wake.clear()  # before reading: an input from now on gets a package of its own
+                self._send_state(*self.output)
+                self.wake.wait(self.period)
+        except OSError:
+            pass
+        finally:
             with self.registers.lock:
-                values = [self.registers.get(n, t) for n, t in zip(names, types)]
-            flat = [v for value in values for v in (value if isinstance(value, list | tuple) else (value,))]
-            try:
-                self.send("U", b"\x01" + struct.pack(fmt, *flat))
-            except OSError:
-                return
-            next_at = max(next_at + self.period, time.monotonic() - self.period)
-            time.sleep(max(0.0, next_at - time.monotonic()))
+                self.registers.listeners.discard(self.wake)
+
+    def _send_state(self, names: list[str], types: list[str], fmt: str) -> None:
+        self.registers.refresh()
+        with self.registers.lock:
+            values = [self.registers.get(n, t) for n, t in zip(names, types)]
+        flat = [v for value in values for v in (value if isinstance(value, list | tuple) else (value,))]
+        self.send("U", b"\x01" + struct.pack(fmt, *flat))
 
 
 def _group(values: tuple[Any, ...], fmt: str) -> list[Any]:
