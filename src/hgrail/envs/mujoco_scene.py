@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -132,8 +133,10 @@ class SceneModel:
     mocap: int  #: mocap index of the target body
 
 
-def build_scene(scenario: Scenario, model_dir: str | Path | None = None) -> SceneModel:
-    """Compile the MuJoCo model of ``scenario`` (a tabletop scenario)."""
+def build_scene(scenario: Scenario, model_dir: str | Path | None = None,
+                decorate: Callable[[Any, Any], None] | None = None) -> SceneModel:
+    """Compile the MuJoCo model of ``scenario`` (a tabletop scenario); ``decorate(spec, mujoco)`` may add
+    to the spec first (the marker perception tests stick fiducials on the objects and add a camera)."""
     mujoco = import_mujoco()
     spec = mujoco.MjSpec()
     _options(spec, mujoco)
@@ -149,6 +152,8 @@ def build_scene(scenario: Scenario, model_dir: str | Path | None = None) -> Scen
     for obj in scenario.objects:
         home[obj.name] = _add_object(spec, mujoco, obj, scenario)
     _add_cameras(world, mujoco, scenario)
+    if decorate is not None:
+        decorate(spec, mujoco)
     model = spec.compile()
     model.vis.quality.offsamples = 0  # no MSAA: 3x faster on llvmpipe (feasibility §2)
     return _index(model, mujoco, scenario, home)

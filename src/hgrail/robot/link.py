@@ -296,14 +296,14 @@ class SimCamera(_LineClient):
         frame = np.frombuffer(bytes.fromhex(self.ask("GET FRAME")), dtype=np.uint8)
         side = int(round(math.sqrt(frame.size / 3)))
         frame = frame.reshape(side, side, 3)
-        return frame if side == size else _downsample(frame, size)
+        return frame if side == size else downsample(frame, size)
 
     def operator(self, line: str) -> None:
         """What an operator does by hand on a real cell (take objects off, put them back)."""
         self.ask(line)
 
 
-def _downsample(image: np.ndarray, size: int) -> np.ndarray:
+def downsample(image: np.ndarray, size: int) -> np.ndarray:
     """Area average down to ``size`` x ``size`` (a centred square crop first)."""
     h, w = image.shape[:2]
     side = min(h, w) // size * size
