@@ -67,3 +67,31 @@ def test_a_hidden_marker_is_absent_never_stale(world, camera):
 def test_square_centre_is_where_the_diagonals_cross():
     corners = np.array([[0.0, 0.0], [4.0, 0.0], [3.0, 2.0], [1.0, 2.0]])
     np.testing.assert_allclose(square_centre(corners), [2.0, 4.0 / 3.0])
+
+
+def test_calibrate_command_then_the_robot_files_camera(world, tmp_path):
+    """`hgrail robot calibrate --image` on a MuJoCo frame, then the env's camera from that robot file."""
+    import subprocess
+    import sys
+
+    from hgrail.robot.markers import open_camera
+    from hgrail.robot.robot_file import init_text, load_robot
+
+    scenario = world.scenario
+    (f, _, cx), (_, _, cy), _ = world.K
+    text = init_text("10.0.0.2", scenario).replace("intrinsics = [900.0, 900.0, 640.0, 360.0]",
+                                                   f"intrinsics = [{f}, {f}, {cx}, {cy}]")
+    path = tmp_path / "robot.toml"
+    path.write_text(text)
+    world.put_cylinder("red_cylinder", 0.12, 0.52)  # off its holder: every marker in view
+    cv2.imwrite(str(tmp_path / "frame.png"), world.image()[:, :, ::-1])
+    cmd = [sys.executable, "-m", "hgrail.cli", "robot", "calibrate", "--robot", str(path), "--scenario",
+           scenario.name, "--image", str(tmp_path / "frame.png")]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    assert out.returncode == 0 and "reprojection error" in out.stdout, out.stderr
+    assert "markers not in view: none" in out.stdout
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode == 2 and "--overwrite" in again.stderr  # the calibration is not overwritten
+    camera = open_camera(load_robot(path, scenario), grab=world.image)
+    seen = camera.objects()["red_cylinder"]
+    assert math.dist(seen[:2], (0.12, 0.52)) <= 0.01  # with the file's marker heights, not the exact ones

@@ -84,7 +84,8 @@ class MarkerWorld:
     def K(self) -> np.ndarray:
         """A pinhole camera matrix from the MuJoCo camera's vertical field of view."""
         f = HEIGHT / 2 / math.tan(math.radians(FOVY) / 2)
-        return np.array([[f, 0, WIDTH / 2], [0, f, HEIGHT / 2], [0, 0, 1]])
+        # OpenCV puts pixel centres at integers, MuJoCo's optical axis through the image's middle: (W - 1) / 2
+        return np.array([[f, 0, (WIDTH - 1) / 2], [0, f, (HEIGHT - 1) / 2], [0, 0, 1]])
 
     def height(self, name: str) -> float:
         """The height of an object's marker above the table, where the object stands now."""

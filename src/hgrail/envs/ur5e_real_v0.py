@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..robot.link import RobotError, SimCamera, URLink
+from ..robot.markers import MarkerCamera, open_camera
 from ..robot.robot_file import RobotFile, load_robot
 from ..scenarios import Scenario
 from ..scenarios.world import Contact, WorldState
@@ -61,11 +62,8 @@ class UR5eRealEnv(TabletopEnv):
         self._home_xyz = {n: (*xy, 0.0) for n, xy in self._home.items()}
         self._sense()
 
-    def _open_camera(self) -> SimCamera:
-        if not self.robot.simulated:
-            raise RobotError(f"{self.robot.source}: camera.source = \"camera\": marker perception is not in this "
-                             "version yet (docs/real-robot.md); only the simulator's perception works")
-        return SimCamera(self.robot)
+    def _open_camera(self) -> SimCamera | MarkerCamera:
+        return SimCamera(self.robot) if self.robot.simulated else open_camera(self.robot)
 
     # --- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -126,6 +124,8 @@ class UR5eRealEnv(TabletopEnv):
         present = self._tail[:len(self._names)]
         for i, name in enumerate(self._names):
             p = self._seen.get(name)
+            if name == self.scene.state.held:  # at the tool (its row is the sentinel), whether seen or not
+                continue
             if p is None:  # hidden or gone: presence 0 and the sentinel, never a stale position
                 present[i], self._scale[i] = 0.0, 0.0
             else:

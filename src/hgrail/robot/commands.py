@@ -40,6 +40,11 @@ def add_robot_parser(sub) -> None:
     chk = act.add_parser("check", help="connect, read the state, move a little, work the gripper, look")
     chk.add_argument("--robot", type=Path, required=True)
     chk.add_argument("--scenario", default="rldm2025-tabletop")
+    cal = act.add_parser("calibrate", help="the camera's pose in the robot base frame, from the base marker")
+    cal.add_argument("--robot", type=Path, required=True)
+    cal.add_argument("--scenario", default="rldm2025-tabletop")
+    cal.add_argument("--image", type=Path, default=None, help="use this image, not a frame of the camera")
+    cal.add_argument("--overwrite", action="store_true", help="replace an existing calibration file")
 
 
 def robot_command(args: argparse.Namespace) -> int:
@@ -47,6 +52,8 @@ def robot_command(args: argparse.Namespace) -> int:
         return _init(args)
     if args.action == "check":
         return check(args.robot, args.scenario)
+    if args.action == "calibrate":
+        return calibrate(args)
     from .simulate import simulate
 
     scenario = load_scenario(args.scenario)
@@ -136,6 +143,50 @@ def _interrupt(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
+# --- robot calibrate --------------------------------------------------------------------------
+def calibrate(args: argparse.Namespace) -> int:
+    """Write the camera's pose in the base frame to the robot file's calibration file."""
+    import numpy as np
+
+    from .markers import calibrate_robot, video_source
+
+    robot = load_robot(args.robot, args.scenario)
+    if robot.simulated:
+        raise RobotFileError(f"{args.robot}: camera.source = \"simulator\" needs no calibration; calibrate a cell "
+                             "with a camera")
+    out = robot.calibration_path
+    if out.exists() and not args.overwrite:
+        raise RobotFileError(f"{out} exists; pass --overwrite to replace it")
+    image = _read_image(args.image) if args.image else _one_frame(video_source(robot.camera_index))
+    base_cam, error, seen = calibrate_robot(robot, image)
+    try:
+        with open(out, "wb") as f:
+            np.savez(f, base_cam=base_cam, reprojection_px=error)
+    except OSError as err:
+        raise RobotFileError(f"cannot write {out} ({err.strerror}); fix camera.calibration") from None
+    missing = sorted(n for n, k in robot.markers.items() if k not in seen)
+    print(f"{out}: camera at {_fmt(base_cam[:3, 3])} in the base frame, reprojection error {error:.2f} px; "
+          f"markers not in view: {', '.join(missing) or 'none'}")
+    return 0
+
+
+def _read_image(path: Path):
+    import cv2
+
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise RobotFileError(f"{path}: cannot read the image; give a PNG or JPEG file")
+    return bgr[:, :, ::-1].copy()
+
+
+def _one_frame(source):
+    grab, release = source
+    try:
+        return grab()
+    finally:
+        release()
+
+
 # --- robot check ------------------------------------------------------------------------------
 def check(robot_path: Path, scenario: str) -> int:
     """A lab's first ten minutes: each step prints ok or one line with the fix; exit 2 at the first failure."""
@@ -201,11 +252,9 @@ def _gripper(link) -> str:
 
 def _look(robot) -> str:
     from .link import SimCamera
+    from .markers import open_camera
 
-    if not robot.simulated:
-        raise RobotError("camera.source = \"camera\" is not supported yet (marker perception is missing in this "
-                         "version); use the simulator, or see docs/real-robot.md")
-    camera = SimCamera(robot)
+    camera = SimCamera(robot) if robot.simulated else open_camera(robot)
     try:
         seen = camera.objects()
         frame = camera.frame(64)
@@ -214,7 +263,8 @@ def _look(robot) -> str:
     missing = [n for n in robot.markers if seen.get(n) is None]
     if missing:
         raise RobotError(f"markers not found: {', '.join(missing)}; put the objects in view of the camera")
-    return f"{frame.shape[1]}x{frame.shape[0]} frame, {len(seen)} objects found (from the simulator)"
+    where = "from the simulator" if robot.simulated else f"camera {robot.camera_index}"
+    return f"{frame.shape[1]}x{frame.shape[0]} frame, {len(seen)} objects found ({where})"
 
 
 def _fmt(p) -> str:

@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MarkerCamera", "calibrate", "detector", "find_markers", "locate", "square_centre"]
+__all__ = ["MarkerCamera", "calibrate", "calibrate_robot", "camera_matrix", "detector", "find_markers", "locate",
+           "open_camera", "square_centre", "video_source"]
 
 
 def _cv2() -> Any:
@@ -146,3 +147,60 @@ class MarkerCamera:
     def close(self) -> None:
         if self._release is not None:
             self._release()
+
+
+def camera_matrix(robot: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """K and the distortion coefficients of a robot file."""
+    fx, fy, cx, cy = robot.intrinsics
+    return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]]), np.array(robot.distortion, dtype=np.float64)
+
+
+def video_source(index: int) -> tuple[Callable[[], NDArray[np.uint8]], Callable[[], None]]:
+    """``grab`` and ``release`` of an OpenCV camera."""
+    from .link import RobotError
+
+    cv2 = _cv2()
+    capture = cv2.VideoCapture(index)
+    if not capture.isOpened():
+        raise RobotError(f"cannot open camera {index}; plug it in or fix camera.index in the robot file")
+
+    def grab() -> NDArray[np.uint8]:
+        ok, bgr = capture.read()
+        if not ok:
+            raise RobotError(f"camera {index} gave no image; check its cable, then resume")
+        return np.ascontiguousarray(bgr[:, :, ::-1])
+
+    return grab, capture.release
+
+
+def open_camera(robot: Any, grab: Callable[[], NDArray[np.uint8]] | None = None) -> MarkerCamera:
+    """The marker camera of a robot file (its calibration file must exist); ``grab`` overrides the camera."""
+    from .link import RobotError
+
+    path = robot.calibration_path
+    try:
+        with np.load(path) as saved:
+            base_cam = np.array(saved["base_cam"], dtype=np.float64)
+    except (OSError, ValueError, KeyError):
+        raise RobotError(f"{path}: no camera calibration; run `hgrail robot calibrate --robot {robot.source}`") \
+            from None
+    release = None
+    if grab is None:
+        grab, release = video_source(robot.camera_index)
+    K, dist = camera_matrix(robot)
+    return MarkerCamera(grab, K, dist, base_cam, robot.markers, robot.marker_heights, robot.dictionary, release)
+
+
+def calibrate_robot(robot: Any, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], float, list[int]]:
+    """Calibrate from one image: the camera pose, the reprojection error and every marker id seen."""
+    from .link import RobotError
+
+    found = find_markers(image, detector(robot.dictionary))
+    base_id, position = robot.base_marker
+    if base_id not in found:
+        seen = ", ".join(map(str, sorted(found))) or "none"
+        raise RobotError(f"the base marker (id {base_id}) is not in the image (markers seen: {seen}); put it in "
+                         "view of the camera, flat, at markers.base.position")
+    K, dist = camera_matrix(robot)
+    base_cam, error = calibrate(found[base_id], robot.base_marker_size, position, K, dist)
+    return base_cam, error, sorted(found)

@@ -48,6 +48,10 @@ class RobotFile:
     dictionary: str
     markers: dict[str, int]
     base_marker: tuple[int, tuple[float, float, float]]
+    base_marker_size: float
+    intrinsics: tuple[float, ...]  #: fx, fy, cx, cy (pixels); zeros for the simulator
+    distortion: tuple[float, ...]  #: k1, k2, p1, p2, k3 (OpenCV's model)
+    marker_heights: dict[str, float]  #: object -> its marker's height above the table (m)
     button_inputs: dict[str, int]
     button_lights: dict[str, int]
     reset: str
@@ -55,6 +59,11 @@ class RobotFile:
     @property
     def simulated(self) -> bool:
         return self.camera_source == "simulator"
+
+    @property
+    def calibration_path(self) -> Path:
+        """The calibration file, relative to the robot file's folder."""
+        return Path(self.source).parent / self.calibration
 
 
 class _Reader:
@@ -138,19 +147,44 @@ def parse_robot(raw: dict[str, Any], source: str, scenario: Scenario) -> RobotFi
     buttons = [o.name for o in scenario.objects if o.kind == "button"]
     base = r.get("markers.base", dict)
     markers = {k: v for k, v in r.get("markers", dict).items() if k != "base"}
+    camera = source_kind == "camera"  # a real camera needs its optics and the markers' heights
+    marker_size = r.number("camera.marker_size", 0.0, 0.5)
+    intrinsics = r.numbers("camera.intrinsics", 4) if camera else (0.0,) * 4
+    distortion = r.numbers("camera.distortion", 5) if camera and "distortion" in raw["camera"] else (0.0,) * 5
+    heights = _heights(r, names) if camera else dict.fromkeys(names, 0.0)
     return RobotFile(
         source=source, scenario=scenario, host=host, tcp_offset=r.numbers("tcp_offset", 6), box=(low, high),
         speed=r.number("limits.speed", 0.0, SPEED_MAX), acceleration=r.number("limits.acceleration", 0.0, ACCEL_MAX),
         watchdog_hz=r.number("limits.watchdog_hz", 0.5, 100.0),
         gripper_port=int(r.number("gripper.port", 0, 65535, 63352)), camera_source=source_kind,
         camera_index=int(r.get("camera.index", int, 0)), camera_port=int(r.number("camera.port", 0, 65535, 63400)),
-        calibration=str(r.get("camera.calibration", str, "")), marker_size=r.number("camera.marker_size", 0.0, 0.5),
-        dictionary=r.get("camera.dictionary", str, "DICT_4X4_50"),
+        calibration=str(r.get("camera.calibration", str, "")), marker_size=marker_size,
+        dictionary=_dictionary(r), base_marker_size=r.number("markers.base.size", 0.0, 1.0, marker_size),
+        intrinsics=intrinsics, distortion=distortion, marker_heights=heights,
         markers=_Reader(source, {"markers": markers}).ids("markers", names, 0, 999),
         base_marker=(int(_Reader(source, {"markers": {"base": base}}).get("markers.base.id", int)),
                      _Reader(source, {"p": base.get("position")}).numbers("p", 3)),
         button_inputs=r.ids("buttons.input", buttons, 0, 7), button_lights=r.ids("buttons.light", buttons, 0, 7),
         reset=reset)
+
+
+def _heights(r: _Reader, names: list[str]) -> dict[str, float]:
+    table = r.get("marker_height", dict)
+    missing = [n for n in names if n not in table]
+    if missing:
+        raise r.fail(f"marker_height.{missing[0]}", "missing", "measure the height of its marker above the table")
+    return {n: r.number(f"marker_height.{n}", -0.001, 1.0) for n in names}
+
+
+def _dictionary(r: _Reader) -> str:
+    name = r.get("camera.dictionary", str, "DICT_4X4_50")
+    if not (name.startswith("DICT_") and name[5:].replace("_", "").isalnum()):
+        raise r.fail("camera.dictionary", f"{name!r} is not an ArUco dictionary", "use e.g. \"DICT_4X4_50\"")
+    return name
+
+
+# Heights of the markers on the objects of hgrail's MuJoCo tabletop (cap top, plate, floor, cylinder top).
+MARKER_HEIGHTS = {"button": 0.03, "holder": 0.005, "box": 0.005, "cylinder": 0.085}
 
 
 def init_text(host: str, scenario: Scenario) -> str:
@@ -181,12 +215,18 @@ def init_text(host: str, scenario: Scenario) -> str:
         "index = 0              # OpenCV camera index",
         'calibration = "camera.npz"   # written by `hgrail robot calibrate`',
         "port = 63400           # the simulator's perception port (source = \"simulator\" only)",
-        "marker_size = 0.04     # side of the printed ArUco markers, metres",
+        "marker_size = 0.04     # side of the black square of the printed ArUco markers, metres",
         'dictionary = "DICT_4X4_50"',
+        "intrinsics = [900.0, 900.0, 640.0, 360.0]   # fx fy cx cy (pixels), from an OpenCV camera calibration",
+        "distortion = [0.0, 0.0, 0.0, 0.0, 0.0]      # k1 k2 p1 p2 k3, from the same calibration",
         "",
         "[markers]     # ArUco id stuck on top of each object",
         *(f"{o.name} = {k + 1}" for k, o in enumerate(scenario.objects)),
-        "base = { id = 0, position = [0.0, 0.25, 0.0] }   # a marker fixed on the table at a measured position",
+        "# a marker lying flat on the table at a measured position, its printed top edge facing +y",
+        "base = { id = 0, position = [0.0, 0.22, 0.0], size = 0.10 }",
+        "",
+        "[marker_height]   # height of each object's marker above the table, metres (measure yours)",
+        *(f"{o.name} = {MARKER_HEIGHTS[o.kind]}" for o in scenario.objects),
         "",
         "[buttons.input]   # controller digital input wired to each button's switch",
         *(f"{b} = {k}" for k, b in enumerate(buttons)),
