@@ -91,27 +91,35 @@ class _Recorder:
         return self.env.step(action)
 
 
+def _replay(twin, real, names: list[str], seed: int) -> list[str]:
+    """The scripted policy on the twin, recorded; its actions replayed on both from the same reset. The
+    observations must match step by step; return the events (the same on both)."""
+    rec = _Recorder(twin)
+    twin.reset(seed=seed)
+    for name in names:
+        tabletop_do(rec, name)
+    twin.reset(seed=seed)
+    real.reset(seed=seed)
+    events: dict[str, list[str]] = {"twin": [], "real": []}
+    for action in rec.actions:
+        obs = {}
+        for key, env in (("twin", twin), ("real", real)):
+            obs[key], _, _, _, info = env.step(action)
+            events[key] += info["events"]
+        np.testing.assert_allclose(obs["real"]["perception"], obs["twin"]["perception"], atol=1e-9)
+    assert events["real"] == events["twin"]
+    return events["real"]
+
+
 def test_scripted_goals_give_the_twins_events_through_ur_rtde(simulator, robot_file):
+    """Every goal of rldm2025-tabletop, phase 0 (G1-G5) then phase 1 (G6), in the same order on both."""
     from hgrail.envs.ur5e_real_v0 import UR5eRealEnv
 
     twin = TabletopEnv("rldm2025-tabletop")
-    rec = _Recorder(twin)
-    twin.reset(seed=3)
-    for name in ["green_button", "orange_button", "blue_button", "red_cylinder", "square_box"]:
-        tabletop_do(rec, name)
-    twin.reset(seed=3)
     real = UR5eRealEnv("rldm2025-tabletop", robot=str(robot_file))
     try:
-        real.reset(seed=3)
-        events = {"twin": [], "real": []}
-        for action in rec.actions:
-            for key, env in (("twin", twin), ("real", real)):
-                obs, _, _, _, info = env.step(action)
-                events[key] += info["events"]
-                obs_of = obs if key == "real" else None
-            twin_obs = twin._observation()
-            np.testing.assert_allclose(obs_of["perception"], twin_obs["perception"], atol=1e-9)
-        assert events["real"] == events["twin"] == ["G2", "G1", "G3", "G4", "G5"]
+        phase0 = ["green_button", "orange_button", "blue_button", "red_cylinder", "square_box"]
+        assert _replay(twin, real, phase0, seed=3) == ["G2", "G1", "G3", "G4", "G5"]
         # A snapshot restored on the cell: the scripted reset puts the cylinder back where the scene says.
         snap = real.get_state()
         real.reset(seed=4)
@@ -119,6 +127,12 @@ def test_scripted_goals_give_the_twins_events_through_ur_rtde(simulator, robot_f
         real.set_state(snap)
         assert ("red_cylinder", "square_box") in real.scene.state.placed
         assert np.allclose(real.ee, snap["ee"])
+        # Phase 1: the orange button leaves the table, the round box comes; G3 needs G2, G6 needs G4.
+        for env in (twin, real):
+            env.set_phase(1)
+        assert real.camera.objects()["orange_button"] is None
+        phase1 = ["green_button", "blue_button", "red_cylinder", "round_box"]
+        assert _replay(twin, real, phase1, seed=5) == ["G2", "G3", "G4", "G6"]
     finally:
         real.close()
 
