@@ -211,9 +211,13 @@ class UR5eRealEnv(TabletopEnv):
         return self._home_xyz[box if box is not None else cylinder]
 
     def _holding(self) -> str | None:
-        """The cylinder in the fingers: the one the camera sees at the tool."""
-        return next((c for c in self._cylinders if self._seen.get(c) is not None
-                     and math.dist(self._seen[c], self.ee) < 0.02), None)
+        """The cylinder in the fingers, if the gripper holds one: of the cylinders on the table, the one
+        seen nearest the tool (in x, y: a camera sees it from above), or the one not seen at all."""
+        present = [c for c in self._cylinders if c not in self.scene.absent]
+        if not present or not self.link.gripper.holding():
+            return None
+        return min(present, key=lambda c: 0.0 if self._seen.get(c) is None  # unseen: hidden by the fingers
+                   else math.dist(self._seen[c][:2], self.ee[:2]))
 
     def _pick(self, at: tuple[float, ...]) -> None:
         self._travel((at[0], at[1], 0.5 * self._grasp[1]))

@@ -106,6 +106,10 @@ class Gripper(_LineClient):
         self.ask("SET POS 255 GTO 1")
         return self._wait("OBJ", lambda v: v != 0, "closing") in (1, 2)
 
+    def holding(self) -> bool:
+        """The fingers are closed on an object (OBJ 2: stopped by an object while closing)."""
+        return self.ask("GET OBJ") == "OBJ 2"
+
     def open_fingers(self) -> None:
         self.ask("SET POS 0 GTO 1")
         self._wait("OBJ", lambda v: v != 0, "opening")
