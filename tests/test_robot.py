@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import queue
+import re
 import subprocess
 import sys
 import threading
@@ -172,6 +173,18 @@ def test_bad_robot_file_is_one_line_exit_2(tmp_path, text, needle):
     assert out.returncode == 2 and needle in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("edit, needle", [
+    (lambda t: re.sub(r"\[marker_height\][^\[]*", "", t), "marker_height: missing"),
+    (lambda t: t.replace('"DICT_4X4_50"', '"DICT_9X9_1"'), "camera.dictionary"),
+    (lambda t: t.replace("intrinsics = [900.0, 900.0, 640.0, 360.0]", "intrinsics = [900.0]"), "camera.intrinsics"),
+])
+def test_bad_camera_cell_file_is_one_line_exit_2(tmp_path, edit, needle):
+    bad = tmp_path / "cell.toml"
+    bad.write_text(edit(init_text("10.0.0.2", TabletopEnv("rldm2025-tabletop").scenario)))
+    out = subprocess.run([*HGRAIL, "robot", "calibrate", "--robot", str(bad)], capture_output=True, text=True)
+    assert out.returncode == 2 and needle in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
 def test_bad_value_in_robot_file(tmp_path, robot_file):
     bad = tmp_path / "bad.toml"
     bad.write_text(robot_file.read_text().replace("speed = 0.25", "speed = 7.0"))
@@ -292,3 +305,27 @@ def test_watchdog_stops_the_arm_when_hgrail_is_killed(simulate, robot_file):
         receive.disconnect()
     # stopped roughly where it was when the kicks ended: well short of the target
     assert -0.35 < x < 0.35 - 0.25 * 0.5 and f"({x:.3f}," in line, line
+
+
+def test_ctrl_c_stops_the_arm_then_the_run(simulate, robot_file, tmp_path):
+    import signal
+
+    import rtde_receive
+
+    sim = simulate("--realtime")
+    run = subprocess.Popen([*HGRAIL, "run", *SHORT_RUN, "--robot", str(robot_file), "--out", str(tmp_path / "run")],
+                           stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)  # moving in real time: the reset's travel, then the first steps
+    run.send_signal(signal.SIGINT)
+    _, err = run.communicate(timeout=20)
+    assert run.returncode == 130 and f"resume with: hgrail resume {tmp_path / 'run'}" in err, err
+    assert "Traceback" not in err
+    receive = rtde_receive.RTDEReceiveInterface("127.0.0.1", -1.0, ["actual_TCP_pose", "runtime_state"])
+    try:
+        pose = receive.getActualTCPPose()
+        time.sleep(0.3)
+        assert receive.getActualTCPPose() == pose and receive.getRuntimeState() == 1  # at rest, script stopped
+    finally:
+        receive.disconnect()
+    with pytest.raises(queue.Empty):
+        sim.wait_for("watchdog:", 0.5)  # hgrail stopped it; the watchdog had nothing to do

@@ -176,9 +176,15 @@ def _heights(r: _Reader, names: list[str]) -> dict[str, float]:
     return {n: r.number(f"marker_height.{n}", -0.001, 1.0) for n in names}
 
 
+# OpenCV's predefined ArUco dictionaries (cv2.aruco.DICT_*, OpenCV 4.7 to 5.1)
+DICTIONARIES = (*(f"DICT_{n}X{n}_{k}" for n in (4, 5, 6, 7) for k in (50, 100, 250, 1000)), "DICT_ARUCO_ORIGINAL",
+                "DICT_APRILTAG_16h5", "DICT_APRILTAG_25h9", "DICT_APRILTAG_36h10", "DICT_APRILTAG_36h11",
+                "DICT_ARUCO_MIP_36h12")
+
+
 def _dictionary(r: _Reader) -> str:
     name = r.get("camera.dictionary", str, "DICT_4X4_50")
-    if not (name.startswith("DICT_") and name[5:].replace("_", "").isalnum()):
+    if name not in DICTIONARIES:
         raise r.fail("camera.dictionary", f"{name!r} is not an ArUco dictionary", "use e.g. \"DICT_4X4_50\"")
     return name
 
