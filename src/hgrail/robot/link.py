@@ -7,12 +7,17 @@ through ``RTDEIOInterface``. A daemon thread kicks the controller's RTDE watchdo
 hangs, the controller stops the arm. Moves are asynchronous and waited for here, so that the kicks go on
 while the arm travels (a synchronous ``moveL`` blocks the script, and a long reset travel would outlast
 the watchdog). Every control call holds one lock: ur_rtde's command handshake is not thread-safe, and a
-kick written between a command and its "done" makes the client miss the "done".
+kick written between a command and its "done" makes the client miss the "done". A controller that
+vanishes while ur_rtde waits for its answer would keep the process waiting for minutes (ur_rtde's
+execution timeout), holding the GIL: no Python code can run meanwhile, so a C-level timer
+(``faulthandler``) ends the process after ``STUCK`` seconds; the controller's watchdog has stopped the
+arm, the last checkpoint is intact, and ``hgrail resume`` goes on.
 """
 
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import json
 import logging
 import math
@@ -30,6 +35,7 @@ log = logging.getLogger("hgrail.robot")
 TOOL_DOWN = (math.pi, 0.0, 0.0)  # tool z axis pointing at the table (rotation vector)
 CONNECT_TIMEOUT = 2.0  # s per port: an unreachable host fails in seconds, not after minutes of retries
 ARRIVED = 5e-4  # m: a move is over when the tool is this close to the target and at rest
+STUCK = 10.0  # s: a control call that has not returned by then waits for a controller that is gone
 _RECEIVE = ["timestamp", "actual_TCP_pose", "actual_TCP_speed", "actual_digital_input_bits",
             "actual_digital_output_bits", "safety_mode", "safety_status_bits", "runtime_state", "robot_status_bits",
             "robot_mode"]
@@ -202,8 +208,8 @@ class URLink:
         if target is None:
             return False
         start = self.tcp()
-        with self._lock:
-            ok = self.control.moveL([*target, *TOOL_DOWN], self.safety.speed, self.safety.acceleration, True)
+        with self._control() as control:
+            ok = control.moveL([*target, *TOOL_DOWN], self.safety.speed, self.safety.acceleration, True)
         if not ok:
             self._raise_stop("the controller refused the move")
         self._wait_until_at(target, math.dist(start, target))
@@ -257,9 +263,9 @@ class URLink:
 
     def stop(self) -> None:
         """Stop the arm now (Ctrl-C, end of a run)."""
-        with self._lock, contextlib.suppress(RuntimeError):
-            if self.control.isConnected():  # with a lost connection ur_rtde would wait minutes for an answer
-                self.control.stopL(2.0)
+        with self._control() as control, contextlib.suppress(RuntimeError):
+            if control.isConnected():  # with a lost connection ur_rtde would wait minutes for an answer
+                control.stopL(2.0)
 
     def close(self) -> None:
         """Stop the arm, then the control script, then every connection; safe to call twice."""
@@ -279,11 +285,21 @@ class URLink:
     def _kick(self) -> None:
         period = 0.25 / self.robot.watchdog_hz
         while not self._stop.wait(period):
-            with self._lock:
+            with self._control() as control:
                 try:
-                    self.control.kickWatchdog()
+                    control.kickWatchdog()
                 except RuntimeError:
                     return
+
+    @contextlib.contextmanager
+    def _control(self):
+        """The control interface, for one call at a time, under the STUCK timer."""
+        with self._lock:
+            faulthandler.dump_traceback_later(STUCK, exit=True)
+            try:
+                yield self.control
+            finally:
+                faulthandler.cancel_dump_traceback_later()
 
 
 class SimCamera(_LineClient):
