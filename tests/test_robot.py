@@ -329,3 +329,18 @@ def test_ctrl_c_stops_the_arm_then_the_run(simulate, robot_file, tmp_path):
         receive.disconnect()
     with pytest.raises(queue.Empty):
         sim.wait_for("watchdog:", 0.5)  # hgrail stopped it; the watchdog had nothing to do
+
+
+def test_a_controller_lost_mid_run_ends_the_run_within_seconds(simulate, robot_file, tmp_path):
+    sim = simulate()
+    run = subprocess.Popen([*HGRAIL, "run", *SHORT_RUN, "--robot", str(robot_file), "--out", str(tmp_path / "run")],
+                           stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(3.0)
+        sim.stop()  # the cable is pulled
+        t_lost = time.monotonic()
+        assert run.wait(20) != 0  # ur_rtde aborts, or hgrail's STUCK timer ends a call that waits forever
+        assert time.monotonic() - t_lost < 12.0
+    finally:
+        run.kill()
+        run.wait()
