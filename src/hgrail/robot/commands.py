@@ -260,11 +260,20 @@ def _look(robot) -> str:
         frame = camera.frame(64)
     finally:
         camera.close()
-    missing = [n for n in robot.markers if seen.get(n) is None]
+    covered = _covered(robot.scenario)
+    missing = [n for n in robot.markers if seen.get(n) is None and n not in covered]
     if missing:
         raise RobotError(f"markers not found: {', '.join(missing)}; put the objects in view of the camera")
     where = "from the simulator" if robot.simulated else f"camera {robot.camera_index}"
-    return f"{frame.shape[1]}x{frame.shape[0]} frame, {len(seen)} objects found ({where})"
+    found = sum(p is not None for p in seen.values())
+    return f"{frame.shape[1]}x{frame.shape[0]} frame, {found} of {len(seen)} objects found ({where})"
+
+
+def _covered(scenario) -> set[str]:
+    """Holders whose cylinder stands in them at the start: a camera cannot see their markers."""
+    cylinders = [o.position for o in scenario.objects if o.kind == "cylinder"]
+    return {o.name for o in scenario.objects if o.kind == "holder"
+            and any((x - o.position[0]) ** 2 + (y - o.position[1]) ** 2 <= o.size ** 2 for x, y in cylinders)}
 
 
 def _fmt(p) -> str:
