@@ -120,18 +120,29 @@ def is_finished(folder: Path, config: ExperimentConfig) -> bool:
 
 
 def execute(config: ExperimentConfig, folder: Path, checkpoint_every: int, progress: Any = None,
-            key: Any = None, tensorboard: bool = False) -> str:
+            key: Any = None, tensorboard: bool = False, robot: str | None = None) -> str:
     """Run (or resume) one run to its end; the body of a worker process.
 
     ``progress`` (a queue) receives ``(key, Run.progress())`` at most twice a second. The run's live file
     (:mod:`~hgrail.experiment.live`) gets a line per epoch and per evaluation as they happen, and with
-    ``tensorboard`` its folder gets TensorBoard event files.
+    ``tensorboard`` its folder gets TensorBoard event files. With a ``robot`` file the run drives that
+    cell; a safety stop leaves the last checkpoint as it is and propagates.
     """
     if is_finished(folder, config):
         return "skipped"
     folder.mkdir(parents=True, exist_ok=True)
     checkpoint = folder / "checkpoint.pkl"
-    run = load_checkpoint(checkpoint, config) if checkpoint.exists() else Run(config)
+    run = load_checkpoint(checkpoint, config) if checkpoint.exists() else Run(config, robot)
+    try:
+        return _advance(run, folder, checkpoint, checkpoint_every, progress, key, tensorboard)
+    finally:
+        if robot is not None:
+            run.env.close()
+
+
+def _advance(run: Run, folder: Path, checkpoint: Path, checkpoint_every: int, progress: Any, key: Any,
+             tensorboard: bool) -> str:
+    config = run.config
     resumed = run.epoch > 0
     observers: list[RunObserver] = [LiveLog(folder / LIVE_FILE, run), _Checkpoints(checkpoint, checkpoint_every)]
     if tensorboard:
