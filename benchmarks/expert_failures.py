@@ -16,6 +16,7 @@ import argparse
 import collections
 
 from hgrail.agent.agent import HGrailAgent
+from hgrail.agent.goal_matching import holds
 from hgrail.config import ExperimentConfig, apply_overrides, system_config
 from hgrail.experiment.driver import Run
 
@@ -37,7 +38,7 @@ def main() -> None:
     def run_trial(agent, env, subgoal, top):  # count how frozen test trials end
         record = original(agent, env, subgoal, top)
         if not agent.learning and subgoal is not None:
-            if record.end >> subgoal & 1:
+            if holds(record.end, subgoal):
                 why = "reached"
             elif record.end != record.start:
                 why = "other flag"

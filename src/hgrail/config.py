@@ -1,6 +1,7 @@
-"""Typed configuration: one frozen dataclass per component, composed here, with ``--set`` overrides.
+"""Typed configuration: the experiment's, the systems built on the agent's, and ``--set`` overrides.
 
-The three systems of SPEC §6 and the ablations are presets of the same :class:`AgentConfig`.
+The three systems of SPEC §6 and the ablations are presets of the same :class:`AgentConfig` (defined in
+:mod:`hgrail.agent.config`, beside its components, and re-exported here).
 """
 
 from __future__ import annotations
@@ -12,56 +13,9 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-from .agent.competence import CompetenceConfig
-from .agent.experts import ExpertConfig
-from .agent.goal_discovery import GoalDiscoveryConfig
-from .agent.goal_matching import GoalMatchingConfig
-from .agent.goal_selector import GoalSelectorConfig
-from .agent.motivation_selector import MotivationSelectorConfig
-from .agent.state_selector import StateSelectorConfig
-from .agent.subgoal_selector import SubGoalSelectorConfig
+from .agent.config import AgentConfig, ConfigError
 
 __all__ = ["AgentConfig", "ExperimentConfig", "AUTHORS", "SYSTEMS", "system_config", "apply_overrides", "ConfigError"]
-
-
-class ConfigError(ValueError):
-    """A configuration value that cannot be used."""
-
-
-@dataclass(frozen=True)
-class AgentConfig:
-    """The whole agent; the switches select the system (SPEC §6)."""
-
-    use_motivation_selector: bool = True
-    """Choose discovery vs competence each epoch (off: every epoch is a competence epoch)."""
-    use_state_selector: bool = True
-    """Start discovery epochs from archived states (off: from the full reset)."""
-    max_trial_steps: int = 70
-    """Steps per trial."""
-    max_trials_per_epoch: int = 8
-    """Trials per epoch."""
-    goals: str = "discovered"
-    """discovered (from camera frames) or given (preloaded from the scenario, as the ICDL-2022 code does)."""
-    world_model: str = "learned"
-    """learned (online, from every transition) or exact (the env's own forward model, where it has one)."""
-    skills: str = "learned"
-    """learned utility models, or oracle (scripted from the env's geometry: the diagnostic upper bound)."""
-    goal_discovery: GoalDiscoveryConfig = field(default_factory=GoalDiscoveryConfig)
-    goal_matching: GoalMatchingConfig = field(default_factory=GoalMatchingConfig)
-    competence: CompetenceConfig = field(default_factory=CompetenceConfig)
-    motivation_selector: MotivationSelectorConfig = field(default_factory=MotivationSelectorConfig)
-    goal_selector: GoalSelectorConfig = field(default_factory=GoalSelectorConfig)
-    subgoal_selector: SubGoalSelectorConfig = field(default_factory=SubGoalSelectorConfig)
-    state_selector: StateSelectorConfig = field(default_factory=StateSelectorConfig)
-    experts: ExpertConfig = field(default_factory=ExpertConfig)
-
-    def __post_init__(self) -> None:
-        if self.max_trial_steps < 1 or self.max_trials_per_epoch < 1:
-            raise ConfigError("max_trial_steps and max_trials_per_epoch must be >= 1")
-        if self.goals not in ("discovered", "given") or self.world_model not in ("learned", "exact") \
-                or self.skills not in ("learned", "oracle"):
-            raise ConfigError("agent.goals must be discovered|given, agent.world_model learned|exact and "
-                              "agent.skills learned|oracle")
 
 
 # The mechanisms of SPEC §5.9 (beyond the authors' code) at the values that switch them off: the
@@ -170,8 +124,9 @@ def _set(config: Any, path: list[str], value: Any, key: str) -> Any:
     else:
         hints = typing.get_type_hints(type(config))
         kind = hints[name]
-        if isinstance(kind, types.UnionType) or dataclasses.is_dataclass(current):
-            kind = type(current)
+        if isinstance(kind, types.UnionType) or typing.get_origin(kind) is typing.Literal \
+                or dataclasses.is_dataclass(current):
+            kind = type(current)  # a Literal's values are checked by the dataclass itself
         new = _convert(value, kind, key)
     try:
         return dataclasses.replace(config, **{name: new})

@@ -10,7 +10,8 @@ The agent sees only observations and actions (``perception``, ``image``): never 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -18,12 +19,13 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from ..config import AgentConfig
 from ..seeding import Rngs
 from . import goal_matching
 from .competence import Competence
+from .config import AgentConfig
 from .experts import AntiTrace, CandidatePool, TrialMemory, UtilityModel, WorldModel, brownian
 from .goal_discovery import GoalRepresentation, GoalRepresentationMap, detect
+from .goal_matching import holds, lowest_goal
 from .goal_selector import GoalSelector
 from .motivation_selector import COMPETENCE, DISCOVERY, MotivationSelector
 from .state_selector import StateSelector
@@ -112,7 +114,7 @@ class HGrailAgent:
         self.world_model: ForwardModel = world_model or WorldModel(
             self.n_obs, self.low.size, config.experts.world_model_ridge, config.experts.world_model_refit,
             config.experts.world_model_interactions)
-        self.candidates = CandidatePool(config.experts.n_candidates, self.low, self.high)
+        self.candidates = self.candidate_pool()
         self.utilities: list[UtilityModel] = []
         self._skills = skills
         self.learning = True
@@ -121,6 +123,22 @@ class HGrailAgent:
         self.flags = 0
         self._discoveries: list[Discovery] = []
         self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
+
+    def candidate_pool(self) -> CandidatePool:
+        """A fresh pool of candidate actions for this agent's action space (an evaluation's own)."""
+        return CandidatePool(self.config.experts.n_candidates, self.low, self.high)
+
+    @contextmanager
+    def frozen(self, rngs: Rngs, candidates: CandidatePool) -> Iterator[None]:
+        """Learning off, drawing from ``rngs`` and ``candidates`` (the evaluation's own, SPEC §7); on exit
+        the learning switch, the generators, the candidate pool and the step count are restored, so the
+        frozen epochs never change what training does."""
+        saved = self.learning, self.rngs, self.candidates, self.steps
+        self.learning, self.rngs, self.candidates = False, rngs, candidates
+        try:
+            yield
+        finally:
+            self.learning, self.rngs, self.candidates, self.steps = saved
 
     # ============================================================================================
     def run_epoch(self, env: gym.Env, epoch: int, top: int | None = None) -> EpochRecord:
@@ -144,13 +162,13 @@ class HGrailAgent:
             top = self.goal_selector.select(rngs.goal)
         record = EpochRecord(epoch, motivation, top)
         record.temperature = self.subgoal_selector.tau(self.competence.competence(top))
-        while not self.flags >> top & 1 and len(record.trials) < cfg.max_trials_per_epoch:
+        while not holds(self.flags, top) and len(record.trials) < cfg.max_trials_per_epoch:
             if record.trials:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
             # 3. Sub-Goal Selector: which goal to attempt from here; 4. its expert acts.
             subgoal = self.subgoal_selector.select(top, self.flags, self.competence.competence(top), rngs.subgoal)
             record.trials.append(self.run_trial(env, subgoal, top))
-        record.success = bool(self.flags >> top & 1)
+        record.success = holds(self.flags, top)
         if self.learning:
             self.goal_selector.update(top, self.competence.improvement(top))
         record.discoveries = self._discoveries
@@ -167,7 +185,7 @@ class HGrailAgent:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
             missing = start & ~self.flags & ~given_up
             if missing:  # first return: pursue the lowest missing goal of the start state with the skills
-                goal = (missing & -missing).bit_length() - 1
+                goal = lowest_goal(missing)
                 competence = self.competence.competence(goal)
                 subgoal = self.subgoal_selector.select(goal, self.flags, competence, self.rngs.subgoal)
                 trial_record = self.run_trial(env, subgoal, goal)
@@ -229,7 +247,7 @@ class HGrailAgent:
             anti_trace = watch.update(in_control, lambda: float(utility(self.x[None])[0]))
             if anti_trace:
                 break
-        reached = subgoal is not None and bool(self.flags >> subgoal & 1)
+        reached = subgoal is not None and holds(self.flags, subgoal)
         attempt = (1.0 if in_control else 0.5) if reached else 0.0
         if self.learning:
             self._learn(start, subgoal, top, attempt, trace, moves, anti_trace)
@@ -251,7 +269,7 @@ class HGrailAgent:
         self._learn_experts(start, subgoal, newly, trace, moves, anti_trace)
         credited = [(subgoal, attempt)] if subgoal is not None else []
         if self.config.competence.credit_exploration:  # SPEC §5.9: a goal met while not its own expert's 0.5
-            credited += [(g, 0.5) for g in range(len(self.grm)) if newly >> g & 1 and g != subgoal]
+            credited += [(g, 0.5) for g in range(len(self.grm)) if holds(newly, g) and g != subgoal]
         for goal, outcome in credited:
             if not self.competence.update(goal, start, outcome):
                 continue  # never reached from here: no competence, no Q-update (SPEC §5.3, §5.6)
@@ -274,7 +292,7 @@ class HGrailAgent:
             if cfg.label_success_state:
                 before, labels = np.vstack((before, trace[-1])), np.append(labels, 1.0)
             for g in range(len(self.grm)):
-                if newly >> g & 1:
+                if holds(newly, g):
                     self.utilities[g].add_trace(before, labels)
                     self.utilities[g].train(self.rngs.expert)
         if anti_trace and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from .goal_discovery import GoalRepresentation
 
-__all__ = ["GoalMatchingConfig", "mismatch", "is_achieved", "flags", "same_goal"]
+__all__ = ["GoalMatchingConfig", "mismatch", "is_achieved", "flags", "same_goal", "holds", "lowest_goal"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,24 @@ def flags(frame: NDArray[np.uint8], goals: list[GoalRepresentation], config: Goa
         if is_achieved(frame, goal, config):
             state |= 1 << g
     return state
+
+
+def holds(state: int, goal: int) -> bool:
+    """Whether ``goal``'s bit is set in the goal-flag state ``state``.
+
+    >>> holds(0b101, 2), holds(0b101, 1)
+    (True, False)
+    """
+    return bool(state >> goal & 1)
+
+
+def lowest_goal(state: int) -> int:
+    """The lowest goal whose bit is set in a non-zero ``state`` (isolate the lowest set bit).
+
+    >>> lowest_goal(0b10100)
+    2
+    """
+    return (state & -state).bit_length() - 1
 
 
 def same_goal(candidate: GoalRepresentation, goals: list[GoalRepresentation], frame: NDArray[np.uint8],

@@ -7,12 +7,15 @@ uniformly.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 
 from .softmax import sample_softmax
 
-__all__ = ["GoalSelectorConfig", "GoalSelector"]
+__all__ = ["GoalSelectorConfig", "GoalSelector", "GoalMode"]
+
+GoalMode = Literal["softmax", "random"]
 
 
 @dataclass(frozen=True)
@@ -23,13 +26,13 @@ class GoalSelectorConfig:
     """Learning rate of the goal values."""
     tau: float = 0.02
     """Softmax temperature."""
-    mode: str = "softmax"
+    mode: GoalMode = "softmax"
     """softmax (H-GRAIL) or random (ablation)."""
     initial_value: float = 0.0
     """q of a newly discovered goal."""
 
     def __post_init__(self) -> None:
-        if not 0 < self.beta <= 1 or self.tau <= 0 or self.mode not in ("softmax", "random"):
+        if not 0 < self.beta <= 1 or self.tau <= 0 or self.mode not in get_args(GoalMode):
             raise ValueError("goal_selector: beta in (0, 1], tau > 0, mode softmax|random")
 
 

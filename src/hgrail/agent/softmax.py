@@ -1,11 +1,11 @@
-"""Numerically safe softmax choice, shared by every selector of H-GRAIL (SPEC §5)."""
+"""Numerically safe softmax choice and the weighted draw under it, shared by every selector of H-GRAIL (SPEC §5)."""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["softmax", "sample_softmax"]
+__all__ = ["softmax", "sample_softmax", "draw"]
 
 
 def softmax(values: ArrayLike, tau: float) -> NDArray[np.float64]:
@@ -25,5 +25,10 @@ def softmax(values: ArrayLike, tau: float) -> NDArray[np.float64]:
 
 def sample_softmax(values: ArrayLike, tau: float, rng: np.random.Generator) -> int:
     """Index drawn with :func:`softmax` probabilities."""
-    p = softmax(values, tau)
-    return int(min(np.searchsorted(np.cumsum(p), rng.random() * p.sum(), side="right"), len(p) - 1))
+    return draw(softmax(values, tau), rng)
+
+
+def draw(weights: NDArray[np.float64], rng: np.random.Generator) -> int:
+    """Index drawn with probability proportional to the non-negative ``weights`` (one ``rng.random()``)."""
+    return int(min(np.searchsorted(np.cumsum(weights), rng.random() * weights.sum(), side="right"),
+                   len(weights) - 1))

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .softmax import draw
+
 __all__ = ["StateSelectorConfig", "StateSelector", "state_weights"]
 
 
@@ -69,7 +71,7 @@ class StateSelector:
     def select(self, rng: np.random.Generator) -> int:
         """A start state for a discovery epoch."""
         w = state_weights(self.n_disc, self.n_chosen, [s.bit_count() for s in self.states], self.config.depth_weight)
-        i = int(min(np.searchsorted(np.cumsum(w), rng.random() * w.sum(), side="right"), len(w) - 1))
+        i = draw(w, rng)
         self.n_chosen[i] += 1
         return self.states[i]
 

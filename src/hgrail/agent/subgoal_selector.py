@@ -13,13 +13,17 @@ whose temperature follows the top goal's competence (ICDL 2022, self-regulated e
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .goal_matching import holds
 from .softmax import sample_softmax
 
-__all__ = ["SubGoalSelectorConfig", "SubGoalSelector", "temperature", "q_update", "greedy_chain"]
+__all__ = ["SubGoalSelectorConfig", "SubGoalSelector", "temperature", "q_update", "greedy_chain", "SubGoalMode"]
+
+SubGoalMode = Literal["modulated", "fixed", "flat"]
 
 
 @dataclass(frozen=True)
@@ -34,7 +38,7 @@ class SubGoalSelectorConfig:
     """Temperature at full competence."""
     tau_max: float = 0.2
     """SPEC §5.9: temperature at zero competence (SPEC §5.6: 0.6; the authors' code also carries 0.2)."""
-    mode: str = "modulated"
+    mode: SubGoalMode = "modulated"
     """modulated (H-GRAIL), fixed (ablation: tau = tau_fixed) or flat (ablation: always the top goal)."""
     tau_fixed: float = 0.1
     """Temperature of the fixed-temperature ablation."""
@@ -46,7 +50,7 @@ class SubGoalSelectorConfig:
     """Most recent counted transitions kept for replay."""
 
     def __post_init__(self) -> None:
-        if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in ("modulated", "fixed", "flat"):
+        if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
         if self.replay < 0 or self.replay_memory < 1:
             raise ValueError("subgoal_selector: replay >= 0 and replay_memory >= 1")
@@ -72,7 +76,7 @@ def q_update(q: float, reward: float, next_max: float, alpha: float, gamma: floa
 
 def available(state: int, n_goals: int) -> list[int]:
     """Goals not achieved in ``state``."""
-    return [k for k in range(n_goals) if not state >> k & 1]
+    return [k for k in range(n_goals) if not holds(state, k)]
 
 
 @dataclass
@@ -114,7 +118,7 @@ class SubGoalSelector:
 
     def update(self, top: int, state: int, subgoal: int, attempt: float, next_state: int) -> None:
         """Learn from one trial: ``state --subgoal--> next_state`` with outcome ``attempt``."""
-        done = bool(next_state >> top & 1)
+        done = holds(next_state, top)
         reward = attempt if done else 0.0
         nxt = available(next_state, self.n_goals)
         next_max = 0.0 if done or not nxt else float(self.row(top, next_state)[nxt].max())
@@ -153,7 +157,7 @@ class SubGoalSelector:
 def greedy_chain(selector: SubGoalSelector, top: int, max_len: int = 8) -> list[int]:
     """The learned curriculum of ``top``: greedy sub-goals from the all-false state, assuming each succeeds."""
     state, chain = 0, []
-    while not state >> top & 1 and len(chain) < max_len:
+    while not holds(state, top) and len(chain) < max_len:
         actions = available(state, selector.n_goals)
         row = selector.row(top, state)
         best = row[actions].max()

@@ -21,7 +21,6 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..agent.agent import EpochRecord, HGrailAgent
-from ..agent.experts import CandidatePool
 from ..agent.motivation_selector import COMPETENCE
 from ..agent.subgoal_selector import greedy_chain
 from ..config import ConfigError, ExperimentConfig
@@ -72,7 +71,7 @@ class Run:
                                  world_model=self._exact_model(), skills=skills)
         self.env.reset(seed=rngs.env)
         self.eval_rngs = make_rngs(eval_seed)
-        self.eval_candidates = CandidatePool(config.agent.experts.n_candidates, self.agent.low, self.agent.high)
+        self.eval_candidates = self.agent.candidate_pool()
         self.phase = -1
         self.epoch = 0  #: the next epoch to run
         if config.agent.goals == "given":
@@ -100,7 +99,7 @@ class Run:
         phase = max(i for i, s in enumerate(self.starts) if s <= min(epoch, self.epochs - 1))
         if phase != self.phase:
             self.phase = phase
-            self.env.unwrapped.set_phase(phase)
+            self.env.set_phase(phase)
             self.result.events.append(_event(epoch, "scenario_change", phase=phase))
         if epoch % self.config.eval_every == 0 or epoch == self.epochs:
             self._evaluate(epoch)
@@ -140,31 +139,30 @@ class Run:
     def _evaluate(self, epoch: int) -> None:
         """Frozen test epochs for every ground-truth goal present in the current phase."""
         agent, env, result = self.agent, self.env, self.result
-        saved_env, saved_rngs, saved_steps = env.unwrapped.get_state(), agent.rngs, agent.steps
-        saved_candidates = agent.candidates
-        agent.learning, agent.rngs, agent.candidates = False, self.eval_rngs, self.eval_candidates
+        saved_env, steps = env.get_state(), env.steps
         agent_goal = {gt: a for a, gt in sorted(result.goal_map.items(), reverse=True)}
-        for goal in self.scenario.goals:
-            if not self.scenario.goal_present(goal, self.phase):
-                continue
-            mine = agent_goal.get(goal.name)
-            successes = 0
-            if mine is not None:
-                for _ in range(self.config.eval_epochs):
-                    agent.run_epoch(env, epoch, top=mine)
-                    successes += goal.name in env.achieved
-                chain = ">".join(result.goal_map.get(k, f"#{k}") for k in greedy_chain(agent.subgoal_selector, mine))
-                result.events.append(_event(epoch, "curriculum", goal=mine, ground_truth=goal.name,
-                                            phase=self.phase, detail=chain))
-            result.evaluation.append({"epoch": epoch, "phase": self.phase, "goal": goal.name,
-                                      "agent_goal": -1 if mine is None else mine,
-                                      "score": successes / self.config.eval_epochs})
-        env.unwrapped.set_state(saved_env)
-        agent.learning, agent.rngs, agent.steps, agent.candidates = True, saved_rngs, saved_steps, saved_candidates
-        result.eval_steps += env.steps - saved_steps
+        with agent.frozen(self.eval_rngs, self.eval_candidates):
+            for goal in self.scenario.goals:
+                if self.scenario.goal_present(goal, self.phase):
+                    self._evaluate_goal(epoch, goal.name, agent_goal.get(goal.name))
+        result.eval_steps += env.steps - steps
         # Forget the test epochs' steps: the agent's and the recorder's step counts stay aligned.
-        env.steps = saved_steps
-        env.events_at = {k: v for k, v in env.events_at.items() if k <= saved_steps}
+        env.set_state(saved_env)
+
+    def _evaluate_goal(self, epoch: int, name: str, mine: int | None) -> None:
+        """``eval_epochs`` test epochs with agent goal ``mine`` (None: undiscovered, scores 0) as top goal."""
+        agent, env, result = self.agent, self.env, self.result
+        successes = 0
+        if mine is not None:
+            for _ in range(self.config.eval_epochs):
+                agent.run_epoch(env, epoch, top=mine)
+                successes += name in env.achieved
+            chain = ">".join(result.goal_map.get(k, f"#{k}") for k in greedy_chain(agent.subgoal_selector, mine))
+            result.events.append(_event(epoch, "curriculum", goal=mine, ground_truth=name, phase=self.phase,
+                                        detail=chain))
+        result.evaluation.append({"epoch": epoch, "phase": self.phase, "goal": name,
+                                  "agent_goal": -1 if mine is None else mine,
+                                  "score": successes / self.config.eval_epochs})
 
     # --- checkpoints: the env is stored as its exact state, and rebuilt --------------------------
     def _make_env(self) -> GroundTruthRecorder:
@@ -174,15 +172,14 @@ class Run:
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         env = state.pop("env")
-        state["env_state"] = (env.unwrapped.get_state(), env.steps, env.events_at, env.achieved)
+        state["env_state"] = env.get_state()
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        env_state, steps, events_at, achieved = state.pop("env_state")
+        env_state = state.pop("env_state")
         self.__dict__.update(state)
         self.env = self._make_env()
-        self.env.unwrapped.set_state(env_state)
-        self.env.steps, self.env.events_at, self.env.achieved = steps, events_at, achieved
+        self.env.set_state(env_state)
         if isinstance(self.agent.world_model, EnvForwardModel):
             self.agent.world_model.bind(self.env)
 
