@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +22,8 @@ from hgrail.seeding import make_rngs
 AGENT_DIR = Path(hgrail.agent.__file__).parent
 AGENT_FILES = sorted(AGENT_DIR.glob("*.py"))
 GROUND_TRUTH_KEYS = {"events", "flags", "phase"}
-FORBIDDEN_MODULES = ("hgrail.envs", "hgrail.scenarios", "hgrail.experiment")
+FORBIDDEN_MODULES = ("hgrail.envs", "hgrail.scenarios", "hgrail.experiment", "hgrail.config")
+FORBIDDEN_RELATIVE = {"envs", "scenarios", "experiment", "config"}  # as ``from ..X``: the layers above
 
 
 def test_agent_files_found():
@@ -51,7 +54,7 @@ def test_agent_code_does_not_read_info(path):
 
 
 @pytest.mark.parametrize("path", AGENT_FILES, ids=lambda p: p.name)
-def test_agent_code_does_not_import_envs_or_scenarios(path):
+def test_agent_code_does_not_import_envs_scenarios_or_the_experiment_config(path):
     tree = ast.parse(path.read_text())
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -66,9 +69,26 @@ def test_agent_code_does_not_import_envs_or_scenarios(path):
                 top = module.split(".")[0] if module else ""
                 names = {a.name for a in node.names}
                 if node.level >= 2:
-                    assert top not in ("envs", "scenarios", "experiment"), f"{path.name} imports ..{module}"
+                    assert top not in FORBIDDEN_RELATIVE, f"{path.name} imports ..{module}"
                     if not module:
-                        assert not names & {"envs", "scenarios", "experiment"}, f"{path.name} imports {names}"
+                        assert not names & FORBIDDEN_RELATIVE, f"{path.name} imports {names}"
+
+
+def test_the_agent_imports_without_the_experiment_layer():
+    """In a fresh interpreter the agent loads without ``hgrail.config`` or ``hgrail.experiment``: the
+    agent package stands alone (its configuration lives in ``hgrail.agent.config``)."""
+    code = ("import sys, hgrail.agent.agent; "
+            "print(sorted(m for m in sys.modules if m == 'hgrail.config' or m.startswith('hgrail.experiment')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_the_experiment_config_reexports_the_agents():
+    import hgrail.agent.config
+    import hgrail.config
+
+    assert hgrail.config.AgentConfig is hgrail.agent.config.AgentConfig
+    assert hgrail.config.ConfigError is hgrail.agent.config.ConfigError
 
 
 class StrictInfo(gym.Wrapper):

@@ -3,13 +3,17 @@ switch is live on its own through the agent, and every system but hgrail-authors
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+from pathlib import Path
 
 import pytest
 
+import hgrail.agent
+from hgrail.agent.config import AgentConfig
 from hgrail.agent.goal_selector import GoalSelector, GoalSelectorConfig
 from hgrail.agent.subgoal_selector import SubGoalSelector, SubGoalSelectorConfig
-from hgrail.config import AUTHORS, SYSTEMS, AgentConfig, ExperimentConfig, apply_overrides, system_config
+from hgrail.config import AUTHORS, SYSTEMS, ExperimentConfig, apply_overrides, system_config
 from hgrail.experiment.driver import run_experiment
 
 
@@ -135,7 +139,30 @@ def test_negatives_live_in_their_own_ring():
 # SPEC §5.9 candidates that were measured and left off (docs/results/dev/README.md), at their "on" values.
 CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
-              "motivation_selector.renew_on_scene_change": True}
+              "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
+              "experts.anti_trace_min_gain": 0.02}
+
+
+def _documented_5_9_settings() -> set[str]:
+    """``group.field`` of every component setting whose docstring cites SPEC §5.9 (read from the source)."""
+    groups = {f.type: f.name for f in dataclasses.fields(AgentConfig) if f.type.endswith("Config")}
+    found = set()
+    for path in Path(hgrail.agent.__file__).parent.glob("*.py"):
+        for cls in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(cls, ast.ClassDef) or cls.name not in groups:
+                continue
+            for field, doc in zip(cls.body, cls.body[1:]):
+                if isinstance(field, ast.AnnAssign) and isinstance(doc, ast.Expr) and "§5.9" in str(doc.value.value):
+                    found.add(f"{groups[cls.name]}.{field.target.id}")
+    return found
+
+
+def test_every_5_9_setting_is_tested_alone():
+    """Every setting documented as a SPEC §5.9 mechanism or candidate is switched alone through the agent
+    by one of the two parametrized tests (the adopted ones over hgrail-authors, the others over hgrail)."""
+    documented = _documented_5_9_settings()
+    assert len(documented) >= 15  # the parse found the settings
+    assert documented == set(AUTHORS) | set(CANDIDATES)
 
 
 @pytest.mark.parametrize("key", list(CANDIDATES))

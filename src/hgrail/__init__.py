@@ -1,6 +1,7 @@
 """H-GRAIL: hierarchical goal-discovering robot architecture for intrinsically motivated learning.
 
-Importing the package registers the environments ``hgrail/Tabletop-v0`` and ``hgrail/Reach2D-v0``.
+Importing the package registers the environments ``hgrail/Tabletop-v0``, ``hgrail/UR5eTabletop-v0`` (MuJoCo)
+and ``hgrail/Reach2D-v0``.
 """
 
 import os

@@ -13,6 +13,7 @@ from pathlib import Path
 from .. import __version__
 from ..config import ExperimentConfig
 from .driver import Run
+from .storage import atomic_write
 
 __all__ = ["CheckpointError", "save_checkpoint", "load_checkpoint"]
 
@@ -26,12 +27,14 @@ class CheckpointError(RuntimeError):
 def save_checkpoint(path: Path, run: Run) -> None:
     """Write ``run`` to ``path`` atomically (a crash leaves the previous checkpoint intact)."""
     payload = {"magic": _MAGIC, "version": __version__, "config": run.config.to_json(), "run": run}
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+
+    def dump(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
+            f.flush()
+            os.fsync(f.fileno())  # on disk before the rename: a crash never leaves a renamed empty file
+
+    atomic_write(path, dump)
 
 
 def load_checkpoint(path: Path, config: ExperimentConfig) -> Run:
