@@ -63,5 +63,3 @@ class AgentConfig:
                 or self.skills not in get_args(Skills):
             raise ConfigError("agent.goals must be discovered|given, agent.world_model learned|exact and "
                               "agent.skills learned|oracle")
-
-
