@@ -94,11 +94,10 @@ def main() -> None:
         raise SystemExit(f"{args.goal} is not discovered by epoch {args.epoch}")
     if args.object:
         print_buffer(run, goal, args.object)
-    agent = run.agent
-    agent.learning, agent.rngs, agent.candidates = False, run.eval_rngs, run.eval_candidates
     print_steps(run, names)
-    for _ in range(args.tests):
-        print("reached" if agent.run_epoch(run.env, args.epoch, top=goal).success else "failed")
+    with run.agent.frozen(run.eval_rngs, run.eval_candidates):
+        for _ in range(args.tests):
+            print("reached" if run.agent.run_epoch(run.env, args.epoch, top=goal).success else "failed")
 
 
 if __name__ == "__main__":
