@@ -232,12 +232,21 @@ def test_a_second_link_in_the_same_process_keeps_the_watchdog_fed(simulator, rob
 SHORT_RUN = ["--epochs", "20", "--set", "eval_epochs=1", "--set", "eval_every=10", "--quiet"]
 
 
+def _live_records(path: Path) -> list[dict]:
+    """The epoch and evaluation lines of a live file, without their wall-clock times (a resumed run
+    also has a second start line)."""
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    return [{k: v for k, v in r.items() if k != "time"} for r in records if r["kind"] in ("epoch", "evaluation")]
+
+
 def _same_run_files(a: Path, b: Path) -> None:
-    """Every file byte for byte, meta.json but for its wall time."""
-    names = sorted(p.name for p in a.iterdir() if p.name not in ("meta.json", "robot.json"))
-    assert names == sorted(p.name for p in b.iterdir() if p.name not in ("meta.json", "robot.json"))
+    """Every file byte for byte, meta.json but for its wall time, the live file but for its times."""
+    skip = ("meta.json", "robot.json", "live.jsonl")
+    names = sorted(p.name for p in a.iterdir() if p.name not in skip)
+    assert names == sorted(p.name for p in b.iterdir() if p.name not in skip)
     for name in names:
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    assert _live_records(a / "live.jsonl") == _live_records(b / "live.jsonl")
     meta_a, meta_b = (json.loads((d / "meta.json").read_text()) for d in (a, b))
     assert meta_a.pop("wall_time_s") >= 0 and meta_b.pop("wall_time_s") >= 0
     assert meta_a == meta_b
