@@ -84,7 +84,7 @@ def test_a_component_that_never_varied_has_no_say_until_it_does():
     from hgrail.agent.experts import ExpertConfig, UtilityModel
 
     rng = np.random.default_rng(0)
-    u = UtilityModel(3, ExpertConfig(), np.random.default_rng(1))
+    u = UtilityModel(3, ExpertConfig(unseen_inputs_silent=True), np.random.default_rng(1))  # left off by default
     x = np.column_stack([rng.uniform(-1, 1, 64), rng.uniform(-1, 1, 64), np.zeros(64)])  # slot 2: absent
     u.add(x, (x[:, 0] > 0).astype(float))
     u.train(rng)
