@@ -30,38 +30,33 @@ def _mark_changes(ax, changes: list[int]) -> None:
         ax.text(c, 0.98, " change", color="0.3", fontsize=8, va="top", transform=ax.get_xaxis_transform())
 
 
-def competence_figure(summary: dict) -> Figure:
-    """Fig. 3a: mean competence over the discoverable goals, 95% bootstrap band, one line per system."""
+def _band_figure(summary: dict, bands: list[tuple[np.ndarray, np.ndarray, np.ndarray]], ylabel: str,
+                 title: str) -> Figure:
+    """One line and band per system (``bands``: mean, low, high over the evaluation epochs)."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    rng = np.random.default_rng(0)
-    for i, (system, s) in enumerate(summary["systems"].items()):
+    for i, ((system, s), (mean, lo, hi)) in enumerate(zip(summary["systems"].items(), bands)):
         x = np.array(s["eval_epochs"])
-        mean, lo, hi = bootstrap_band(np.array(s["competence_per_seed"]), rng)
         ax.plot(x, mean, color=_color(system, i), label=f"{system} (n={len(s['seeds'])})")
         ax.fill_between(x, lo, hi, color=_color(system, i), alpha=0.2, linewidth=0)
     _mark_changes(ax, summary["changes"])
     ax.axhline(summary["threshold"], color="0.7", linewidth=0.8)
-    ax.set(xlabel="epoch", ylabel="competence over discoverable goals", ylim=(0, 1.08),
-           title=f"{summary['scenario']}: mean over seeds, 95% bootstrap band")
+    ax.set(xlabel="epoch", ylabel=ylabel, ylim=(0, 1.08), title=f"{summary['scenario']}: {title}")
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def competence_figure(summary: dict) -> Figure:
+    """Fig. 3a: mean competence over the discoverable goals, 95% bootstrap band, one line per system."""
+    rng = np.random.default_rng(0)
+    bands = [bootstrap_band(np.array(s["competence_per_seed"]), rng) for s in summary["systems"].values()]
+    return _band_figure(summary, bands, "competence over discoverable goals", "mean over seeds, 95% bootstrap band")
 
 
 def iqm_figure(summary: dict) -> Figure:
     """Fig. 3a as rliable draws it: IQM over seeds x goals, 95% stratified-bootstrap CI, one line per system."""
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for i, (system, s) in enumerate(summary["systems"].items()):
-        x, band = np.array(s["eval_epochs"]), s["iqm"]
-        ax.plot(x, band["iqm"], color=_color(system, i), label=f"{system} (n={len(s['seeds'])})")
-        ax.fill_between(x, band["low"], band["high"], color=_color(system, i), alpha=0.2, linewidth=0)
-    _mark_changes(ax, summary["changes"])
-    ax.axhline(summary["threshold"], color="0.7", linewidth=0.8)
-    ax.set(xlabel="epoch", ylabel="IQM of test scores (seeds x goals)", ylim=(0, 1.08),
-           title=f"{summary['scenario']}: IQM, 95% stratified-bootstrap CI")
-    ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
-    return fig
+    bands = [(s["iqm"]["iqm"], s["iqm"]["low"], s["iqm"]["high"]) for s in summary["systems"].values()]
+    return _band_figure(summary, bands, "IQM of test scores (seeds x goals)", "IQM, 95% stratified-bootstrap CI")
 
 
 def discovery_km_figure(summary: dict) -> Figure:
