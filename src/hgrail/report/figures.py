@@ -59,12 +59,26 @@ def iqm_figure(summary: dict) -> Figure:
     return _band_figure(summary, bands, "IQM of test scores (seeds x goals)", "IQM, 95% stratified-bootstrap CI")
 
 
+def _goal_grid(n: int) -> tuple[Figure, np.ndarray]:
+    """One small panel per goal, three to a row."""
+    cols = min(3, n)
+    return plt.subplots(math.ceil(n / cols), cols, figsize=(3.3 * cols, 2.5 * math.ceil(n / cols)), sharex=True,
+                        sharey=True, squeeze=False)
+
+
+def _finish_goal_grid(fig: Figure, axes: np.ndarray, n: int, ylabel: str) -> Figure:
+    for ax in axes.flat[n:]:
+        ax.axis("off")
+    fig.supxlabel("epoch")
+    fig.supylabel(ylabel)
+    fig.tight_layout()
+    return fig
+
+
 def discovery_km_figure(summary: dict) -> Figure:
     """Cumulative discovery (Kaplan-Meier) of every goal, one step curve per system, log-rank p in the title."""
     goals = summary["goals"]
-    cols = min(3, len(goals))
-    rows = math.ceil(len(goals) / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.5 * rows), sharex=True, sharey=True, squeeze=False)
+    fig, axes = _goal_grid(len(goals))
     for ax, goal in zip(axes.flat, goals):
         for i, (system, s) in enumerate(summary["systems"].items()):
             km = s["discovery"][goal]["km"]
@@ -76,21 +90,14 @@ def discovery_km_figure(summary: dict) -> Figure:
         ps = ", ".join(f"{o}: {p:.2g}" for o, p in tests.items() if p is not None and not math.isnan(p))
         ax.set_title(goal + (f"  (log-rank p {ps})" if ps else ""), fontsize=8)
         ax.set_ylim(0, 1.05)
-    for ax in axes.flat[len(goals):]:
-        ax.axis("off")
     axes.flat[0].legend(fontsize=7, loc="upper left")
-    fig.supxlabel("epoch")
-    fig.supylabel("share of seeds that discovered it")
-    fig.tight_layout()
-    return fig
+    return _finish_goal_grid(fig, axes, len(goals), "share of seeds that discovered it")
 
 
 def per_goal_figure(summary: dict, per_goal: dict[str, dict[str, np.ndarray]]) -> Figure:
     """Competence curve of every ground-truth goal (mean over seeds; gaps where the goal is absent)."""
     goals = summary["goals"]
-    cols = min(3, len(goals))
-    rows = math.ceil(len(goals) / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.5 * rows), sharex=True, sharey=True, squeeze=False)
+    fig, axes = _goal_grid(len(goals))
     for ax, goal in zip(axes.flat, goals):
         for i, (system, s) in enumerate(summary["systems"].items()):
             m = per_goal[system][goal]
@@ -100,13 +107,8 @@ def per_goal_figure(summary: dict, per_goal: dict[str, dict[str, np.ndarray]]) -
         _mark_changes(ax, summary["changes"])
         ax.set_title(goal, fontsize=9)
         ax.set_ylim(0, 1.1)
-    for ax in axes.flat[len(goals):]:
-        ax.axis("off")
     axes.flat[0].legend(fontsize=7)
-    fig.supxlabel("epoch")
-    fig.supylabel("test score")
-    fig.tight_layout()
-    return fig
+    return _finish_goal_grid(fig, axes, len(goals), "test score")
 
 
 def discovery_figure(summary: dict) -> Figure:
