@@ -97,7 +97,8 @@ def summarise(scenario: str, epochs: int, runs: list[dict]) -> None:
     if recover:
         rec = [r for r in recover if np.isfinite(r)]
         print(f"  back to {THRESHOLD} after a change: {len(rec)}/{len(recover)}"
-              + (f", median {np.median(rec):.0f} epochs" if rec else ""))
+              + (f", median {np.median(rec):.0f} epochs" if rec else "")
+              + " (per run and change: " + ", ".join("-" if np.isnan(r) else f"{r:.0f}" for r in recover) + ")")
     print(f"  forgetting (>= 0.9, then < 0.5 twice in the same phase): {sum(lost)} in {len(runs)} runs "
           f"({sum(k > 0 for k in lost)} runs lost a goal they had mastered)")
     order = sorted(per_goal.items(), key=lambda t: (t[0][1], t[0][0]))
@@ -116,6 +117,7 @@ def main() -> None:
                         help="agent override without the 'agent.' prefix, e.g. experts.min_traces=2")
     args = parser.parse_args()
     overrides = tuple(tuple(kv.removeprefix("agent.").split("=", 1)) for kv in args.set)
+    apply_overrides(system_config(args.system), dict(overrides))  # a bad key fails here, before any run
     seeds = parse_seeds(args.seeds)
     jobs = [(sc, args.system, seed, args.epochs, overrides) for sc in args.scenarios for seed in seeds]
     t0 = time.perf_counter()

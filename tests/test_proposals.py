@@ -141,7 +141,8 @@ def test_negatives_live_in_their_own_ring():
 CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
-              "experts.anti_trace_min_gain": 0.02}
+              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
+              "subgoal_selector.replay_latest": True, "experts.fresh_negative_gate": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -170,7 +171,8 @@ def test_every_5_9_setting_is_tested_alone():
 def test_each_candidate_left_off_is_live_when_switched_on(key):
     assert _get(AgentConfig(), key) != CANDIDATES[key]
     on = apply_overrides(AgentConfig(), {key: CANDIDATES[key]})
-    if key == "motivation_selector.renew_on_scene_change":  # needs a change of scene: the phase change
+    after_change = ("motivation_selector.renew_on_scene_change", "experts.recent_share", "experts.fresh_negative_gate")
+    if key in after_change:  # they act after a change of scene: the phase change
         config = ExperimentConfig(epochs=120, eval_every=60, eval_epochs=1, agent=on)
         off = dataclasses.replace(config, agent=AgentConfig())
         assert run_experiment(config).epochs != run_experiment(off).epochs
@@ -188,3 +190,57 @@ def test_a_negative_next_to_a_later_success_takes_its_label():
     u.add(np.array([[0.0, 0.0], [1.0, 1.0]]), np.zeros(2))
     u.add_trace(np.array([[0.05, 0.0], [0.5, 0.5]]), np.array([0.9, 1.0]))
     assert u._y[:4].tolist() == [0.9, 0.0, 0.9, 1.0]
+
+
+def test_slot_dropout_makes_objects_read_absent_in_training_only():
+    """slot_dropout: each object's slot (rows of the env's perception_slots) reads the sentinel 0 in a
+    share of the minibatch rows close to the setting; the stored perceptions are untouched."""
+    import numpy as np
+
+    from hgrail.agent.experts import ExpertConfig, UtilityModel
+    from hgrail.envs import make_env
+
+    env = make_env("rldm2025-tabletop")
+    slots = env.unwrapped.perception_slots
+    n = len(slots)
+    assert slots.shape == (n, 4 * n + 3 + 1) and (slots.sum(axis=1) == 4).all() and (slots.sum(axis=0) <= 1).all()
+    u = UtilityModel(slots.shape[1], ExpertConfig(slot_dropout=0.25), np.random.default_rng(0), slots)
+    x = np.ones((4000, slots.shape[1]))
+    kept = x.copy()
+    u._drop_slots(x, np.random.default_rng(1))
+    absent = (x @ slots.T) == 0  # rows x objects that read absent
+    assert 0.23 < absent.mean() < 0.27 and ((x == 0) | (x == 1)).all()
+    assert np.array_equal(x[:, slots.sum(axis=0) == 0], kept[:, slots.sum(axis=0) == 0])  # lights, force
+    assert UtilityModel(slots.shape[1], ExpertConfig(), np.random.default_rng(0), slots).slots is None
+
+
+def test_recent_share_draws_from_what_came_after_the_change():
+    """recent_share: uniform before any change; with share 1, every minibatch row comes from the
+    perceptions stored after the agent saw the scene change."""
+    import numpy as np
+
+    from hgrail.agent.experts import ExpertConfig, UtilityModel
+
+    u = UtilityModel(1, ExpertConfig(recent_share=1.0, buffer_size=200), np.random.default_rng(0))
+    seen: list = []
+    u._sgd_step = lambda x, y: seen.append(x[:, 0].copy()) or np.full(len(y), 0.5)
+    u.add(np.arange(250.0)[:, None], np.ones(250))  # the ring holds 50..249
+    u.train(np.random.default_rng(1))
+    assert np.concatenate(seen).min() < 100
+    u.scene_changed()
+    u.add(np.arange(250.0, 300.0)[:, None], np.ones(50))
+    seen.clear()
+    u.train(np.random.default_rng(1))
+    assert np.concatenate(seen).min() >= 250 and np.concatenate(seen).max() == 299
+
+
+def test_replay_latest_keeps_one_outcome_per_state_and_subgoal():
+    from hgrail.agent.subgoal_selector import SubGoalSelector, SubGoalSelectorConfig
+
+    sel = SubGoalSelector(SubGoalSelectorConfig(replay_latest=True))
+    for _ in range(3):
+        sel.add_goal()
+    sel.remember(2, 0, 1, 1.0, 0b010)
+    sel.remember(2, 0b010, 2, 1.0, 0b110)
+    sel.remember(2, 0, 1, 0.0, 0)  # the world changed: sub-goal 1 no longer succeeds from 0
+    assert sel.memory == [(2, 0b010, 2, 1.0, 0b110), (2, 0, 1, 0.0, 0)]

@@ -95,12 +95,16 @@ class HGrailAgent:
         A forward model to use instead of the learned one (e.g. an env's exact model).
     skills
         Makes the utility model of a new goal instead of a learned one (the diagnostic oracle).
+    slots
+        The env's ``perception_slots`` (one row per object, marking its components), for
+        ``experts.slot_dropout``; None: no object structure is known.
     """
 
     def __init__(self, config: AgentConfig, observation_space: gym.spaces.Dict, action_space: gym.spaces.Box,
                  rngs: Rngs, world_model: ForwardModel | None = None,
-                 skills: Callable[[int], UtilityModel] | None = None) -> None:
+                 skills: Callable[[int], UtilityModel] | None = None, slots: NDArray | None = None) -> None:
         self.config = config
+        self.slots = slots
         self.rngs = rngs
         self.n_obs = int(observation_space["perception"].shape[0])
         self.low = np.asarray(action_space.low, dtype=np.float64)
@@ -123,6 +127,7 @@ class HGrailAgent:
         self.flags = 0
         self._discoveries: list[Discovery] = []
         self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
+        self._reached_since_change: list[set[int]] | None = None  # per goal, starts (fresh_negative_gate)
 
     def candidate_pool(self) -> CandidatePool:
         """A fresh pool of candidate actions for this agent's action space (an evaluation's own)."""
@@ -146,7 +151,8 @@ class HGrailAgent:
         cfg, rngs = self.config, self.rngs
         self.epoch, self._discoveries = epoch, []
         self._observe(env.reset()[0], reset=True)
-        if self.learning and cfg.motivation_selector.renew_on_scene_change:
+        if self.learning and (cfg.motivation_selector.renew_on_scene_change or cfg.experts.recent_share
+                              or cfg.experts.fresh_negative_gate):
             self._look_at_scene()
         # 1. Motivation Selector: discovery or competence (Rnd-GD: always competence).
         if top is not None:
@@ -295,7 +301,11 @@ class HGrailAgent:
                 if holds(newly, g):
                     self.utilities[g].add_trace(before, labels)
                     self.utilities[g].train(self.rngs.expert)
-        if anti_trace and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:
+                    if self._reached_since_change is not None:
+                        self._reached_since_change[g].add(start)
+        since = self._reached_since_change  # SPEC §5.9 fresh_negative_gate: reached since the change
+        if anti_trace and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal] \
+                and (since is None or start in since[subgoal]):
             # The perception where U_g stopped growing, from a start where g has been reached before.
             self.utilities[subgoal].add_negative(trace[-1])
             self.utilities[subgoal].train(self.rngs.expert)
@@ -318,9 +328,15 @@ class HGrailAgent:
 
     def _look_at_scene(self) -> None:
         """Compare the frame of this full reset with the last one's (SPEC §5.9): a world that changed
-        at rest renews the value of discovery."""
+        at rest renews the value of discovery, or makes the experts train on what comes after it."""
         if self._scene is not None and detect(self._scene, self._frame, self.config.goal_discovery) is not None:
-            self.motivation_selector.renew()
+            if self.config.motivation_selector.renew_on_scene_change:
+                self.motivation_selector.renew()
+            if self.config.experts.recent_share:
+                for utility in self.utilities:
+                    utility.scene_changed()
+            if self.config.experts.fresh_negative_gate:
+                self._reached_since_change = [set() for _ in self.utilities]
         self._scene = self._frame
 
     def preload_goals(self, goals: list[GoalRepresentation]) -> None:
@@ -333,6 +349,8 @@ class HGrailAgent:
         self.competence.add_goal()
         self.goal_selector.add_goal()
         self.subgoal_selector.add_goal()
+        if self._reached_since_change is not None:
+            self._reached_since_change.append(set())
         self.utilities.append(self._skills(goal) if self._skills else
-                              UtilityModel(self.n_obs, self.config.experts, self.rngs.init))
+                              UtilityModel(self.n_obs, self.config.experts, self.rngs.init, self.slots))
         self._discoveries.append(Discovery(goal, self.epoch, self.steps))

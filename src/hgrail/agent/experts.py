@@ -66,6 +66,16 @@ class ExpertConfig:
     """Minibatches of 32 per training call (SPEC §5.9: 48, enough to fit each new trace; hgrail-authors: 16)."""
     buffer_size: int = 4000
     """Labelled perceptions kept per goal."""
+    fresh_negative_gate: bool = False
+    """SPEC §5.9 candidate: once the agent has seen the scene change, an anti-trace stores its negative
+    only from a start state the goal has been reached from *since* the change (SPEC §5.7: ever), so
+    failures whose cause is a changed precondition do not teach U_g that the new context is hopeless
+    before the skill was ever tried there."""
+    recent_share: float = 0.0
+    """SPEC §5.9 candidate: once the agent has seen the scene change (the frame at a full reset differs
+    from the last one's), this share of each training minibatch is drawn from the perceptions stored
+    since, so the new context is not outweighed by thousands of perceptions from a world that is gone
+    (0, and before any change: uniform over the buffer, SPEC §5.7)."""
     relabel_radius: float = 0.1
     """SPEC §5.9 (0 in hgrail-authors): a stored negative lying within this distance (in perception
     units) of a state of a new success trace is given that state's label instead, since the goal was
@@ -74,6 +84,11 @@ class ExpertConfig:
     """SPEC §5.9 candidate (measured, not adopted): anti-trace negatives kept per goal in a ring of this
     size, apart from the buffer, so they cannot pile up next to a goal its expert stalls beside; 0 keeps
     them in the shared buffer (SPEC §5.7)."""
+    slot_dropout: float = 0.0
+    """SPEC §5.9 candidate: in each training minibatch, each object's slot of each perception (its relative
+    coordinates and presence bit, given by the env's ``perception_slots``) reads "absent" (the sentinel 0)
+    with this probability, so U_g does not rest on objects its goal does not need and keeps its shape
+    when one of them vanishes in a change (0: the perceptions as stored, SPEC §5.7)."""
     world_model_ridge: float = 1e-3
     """Ridge term of the linear world model."""
     world_model_refit: int = 64
@@ -95,9 +110,9 @@ class ExpertConfig:
             raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1, "
                              "anti_trace_patience >= 1, min_traces >= 1")
         if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1 \
-                or self.negative_memory < 0:
+                or self.negative_memory < 0 or not 0 <= self.slot_dropout < 1:
             raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1, "
-                             "negative_memory >= 0")
+                             "negative_memory >= 0, slot_dropout in [0, 1)")
 
 
 def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator) -> Array:
@@ -264,8 +279,10 @@ class WorldModel:
 class UtilityModel:
     """U_g: perception -> probability of reaching goal g; a one-hidden-layer MLP trained by SGD."""
 
-    def __init__(self, n_obs: int, config: ExpertConfig, rng: np.random.Generator) -> None:
+    def __init__(self, n_obs: int, config: ExpertConfig, rng: np.random.Generator,
+                 slots: Array | None = None) -> None:
         self.config = config
+        self.slots = slots if config.slot_dropout > 0 else None  #: object slots (rows) for slot_dropout
         self.w1 = rng.normal(0.0, 1.0 / np.sqrt(n_obs), (n_obs, config.hidden))
         self.b1 = np.zeros(config.hidden)
         self.w2 = rng.normal(0.0, 1.0 / np.sqrt(config.hidden), config.hidden)
@@ -279,6 +296,7 @@ class UtilityModel:
         self._active: Array | None = None  # components that varied (unseen_inputs_silent), from the first fit
         self.trained = False
         self.n_traces = 0  #: success traces stored
+        self._since_change: int | None = None  # perceptions stored when the scene last changed
 
     @property
     def trusted(self) -> bool:
@@ -316,6 +334,10 @@ class UtilityModel:
         close = d2[np.arange(len(zeros)), nearest] <= self.config.relabel_radius ** 2
         self._y[zeros[close]] = labels[nearest[close]]
 
+    def scene_changed(self) -> None:
+        """The agent saw the scene change: ``recent_share`` now draws from what is stored from here on."""
+        self._since_change = self._n
+
     def add_negative(self, x: Array) -> None:
         """Store an anti-trace perception with label 0 (in its own ring with ``negative_memory``)."""
         if not self.config.negative_memory:
@@ -346,15 +368,27 @@ class UtilityModel:
         if self.config.unseen_inputs_silent:
             self._silence_unseen()
         negatives = min(self._n_negatives, len(self._negatives))
+        since = 0 if self._since_change is None else min(self._n - self._since_change, size)
+        recent = round(self.config.recent_share * min(32, size + negatives)) if since else 0
         for _ in range(self.config.train_batches):
             idx = rng.integers(0, size + negatives, min(32, size + negatives))
+            if recent:  # stored since the change, counted back from the newest
+                idx[:recent] = (self._n - 1 - rng.integers(0, since, recent)) % self.config.buffer_size
             x, y = self._x[np.minimum(idx, size - 1)], self._y[np.minimum(idx, size - 1)]
             if negatives:  # indices past the buffer draw from the negatives' ring
                 past = idx >= size
                 x[past], y[past] = self._negatives[idx[past] - size], 0.0
+            if self.slots is not None:
+                self._drop_slots(x, rng)
             p = self._sgd_step(x, y)
         eps = 1e-9  # the loss of the last minibatch, before its step
         return float(-(y * np.log(p + eps) + (1 - y) * np.log(1 - p + eps)).mean())
+
+    def _drop_slots(self, x: Array, rng: np.random.Generator) -> None:
+        """Make each object of each row of ``x`` (a copy) absent with probability ``slot_dropout``."""
+        assert self.slots is not None
+        dropped = (rng.random((len(x), len(self.slots))) < self.config.slot_dropout).astype(np.float64)
+        x *= (dropped @ self.slots) == 0
 
     def _silence_unseen(self) -> None:
         """Zero the input weights of the components that have not varied yet. At the first fit the

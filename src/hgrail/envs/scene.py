@@ -62,6 +62,17 @@ class SceneEnvMixin:
         """The noiseless camera frame (``render_mode="rgb_array"``)."""
         return self.scene.clean_frame.copy() if self.render_mode == "rgb_array" else None
 
+    @property
+    def perception_slots(self) -> NDArray[np.float64]:
+        """Which perception components belong to each object: row j marks object j's three relative
+        coordinates and its presence bit (the layout ``[3n] [n] [b] [1]``), the components that read
+        the sentinel 0 when the object is absent. Sensor layout, not ground truth: the agent may use it."""
+        n = len(self.scene.scenario.objects)
+        slots = np.zeros((n, int(self.observation_space["perception"].shape[0])))  # type: ignore[attr-defined]
+        for j in range(n):
+            slots[j, 3 * j:3 * j + 3] = slots[j, 3 * n + j] = 1.0
+        return slots
+
     def set_phase(self, index: int) -> None:
         """Switch to phase ``index`` of the scenario's schedule (for the experiment driver only)."""
         self.scene.set_phase(index)

@@ -69,7 +69,8 @@ class Run:
         if config.agent.skills == "oracle":  # the diagnostic upper bound: reads ground truth by design
             skills = OracleSkills(self.env.unwrapped, self.scenario, self.result.goal_map).make
         self.agent = HGrailAgent(config.agent, self.env.observation_space, self.env.action_space, rngs,
-                                 world_model=self._exact_model(), skills=skills)
+                                 world_model=self._exact_model(), skills=skills,
+                                 slots=getattr(self.env.unwrapped, "perception_slots", None))
         self.env.reset(seed=rngs.env)
         self.eval_rngs = make_rngs(eval_seed)
         self.eval_candidates = self.agent.candidate_pool()
