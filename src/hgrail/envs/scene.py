@@ -18,7 +18,7 @@ from ..scenarios import Scenario, ScenarioError, load_scenario
 from ..scenarios.world import START, Contact, WorldState
 from .rendering import TopCamera, draw_scene
 
-__all__ = ["Scene", "PhysicalScene", "SceneEnvMixin", "resolve_scenario", "is_partial_reset"]
+__all__ = ["Scene", "PhysicalScene", "SceneEnvMixin", "resolve_scenario", "is_partial_reset", "tabletop_slots"]
 
 
 def resolve_scenario(scenario: str | Scenario, env: str) -> Scenario:
@@ -52,6 +52,16 @@ def is_partial_reset(options: dict[str, Any] | None) -> bool:
     return bool(options.get("partial", False))
 
 
+def tabletop_slots(n_objects: int, size: int) -> NDArray[np.float64]:
+    """Which components of a tabletop perception (layout ``[3n] [n] [b] [1]``, ``size`` long) belong to each
+    object: row j marks object j's three relative coordinates and its presence bit, the components that
+    read the sentinel 0 when it is absent. Sensor layout, not ground truth: the agent may use it."""
+    slots = np.zeros((n_objects, size))
+    for j in range(n_objects):
+        slots[j, 3 * j:3 * j + 3] = slots[j, 3 * n_objects + j] = 1.0
+    return slots
+
+
 class SceneEnvMixin:
     """What every env built on a :class:`Scene` does the same way (needs ``scene``, ``render_mode``, ``_sync``)."""
 
@@ -61,17 +71,6 @@ class SceneEnvMixin:
     def render(self) -> NDArray[np.uint8] | None:
         """The noiseless camera frame (``render_mode="rgb_array"``)."""
         return self.scene.clean_frame.copy() if self.render_mode == "rgb_array" else None
-
-    @property
-    def perception_slots(self) -> NDArray[np.float64]:
-        """Which perception components belong to each object: row j marks object j's three relative
-        coordinates and its presence bit (the layout ``[3n] [n] [b] [1]``), the components that read
-        the sentinel 0 when the object is absent. Sensor layout, not ground truth: the agent may use it."""
-        n = len(self.scene.scenario.objects)
-        slots = np.zeros((n, int(self.observation_space["perception"].shape[0])))  # type: ignore[attr-defined]
-        for j in range(n):
-            slots[j, 3 * j:3 * j + 3] = slots[j, 3 * n + j] = 1.0
-        return slots
 
     def set_phase(self, index: int) -> None:
         """Switch to phase ``index`` of the scenario's schedule (for the experiment driver only)."""

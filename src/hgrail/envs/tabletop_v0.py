@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from ..scenarios import Scenario
 from ..scenarios.world import Contact
 from .rendering import TopCamera
-from .scene import Scene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario
+from .scene import Scene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario, tabletop_slots
 
 __all__ = ["TabletopEnv"]
 
@@ -136,6 +136,11 @@ class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.flo
         rel = (self._obj_pos[None] - ee[:, None]) * self._scale[None]
         return np.concatenate((rel.reshape(len(a), -1), np.broadcast_to(self._tail, (len(a), self._tail.size))),
                               axis=1)
+
+    @property
+    def perception_slots(self) -> NDArray[np.float64]:
+        """The components of each object in ``perception`` (:func:`~hgrail.envs.scene.tabletop_slots`)."""
+        return tabletop_slots(len(self._names), self.observation_space["perception"].shape[0])
 
     def get_state(self) -> dict[str, Any]:
         """Exact snapshot: end effector, scene, phase and the env's random generator."""

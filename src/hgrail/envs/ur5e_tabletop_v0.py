@@ -59,7 +59,7 @@ from .mujoco_scene import (
     import_mujoco,
     park,
 )
-from .scene import PhysicalScene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario
+from .scene import PhysicalScene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario, tabletop_slots
 
 __all__ = ["UR5eTabletopEnv", "PhysicalScene"]
 
@@ -208,6 +208,11 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
             self._viewer = None
 
     # --- snapshot -----------------------------------------------------------------------------
+    @property
+    def perception_slots(self) -> NDArray[np.float64]:
+        """The components of each object in ``perception`` (:func:`~hgrail.envs.scene.tabletop_slots`)."""
+        return tabletop_slots(len(self._names), self.observation_space["perception"].shape[0])
+
     def get_state(self) -> dict[str, Any]:
         """MuJoCo's integration state (``mj_getState``), the discrete scene, the release in progress and
         the env's random generator: JSON-ready."""
