@@ -58,12 +58,13 @@ def print_steps(run: Run, names: dict[int, str]) -> None:
 def print_buffer(run: Run, goal: int, name: str) -> None:
     """The expert's labelled perceptions binned by distance to the object ``name`` (a substring)."""
     env, utility = run.env.unwrapped, run.agent.utilities[goal]
-    j = next(i for i, n in enumerate(env._names) if name in n)
+    names = env.contract.names
+    j = next(i for i, n in enumerate(names) if name in n)
     size = min(utility._n, utility.config.buffer_size)
     x, y = utility._x[:size], utility._y[:size]
-    rel = x[:, 3 * j:3 * j + 3] / env._inv_extent  # object minus end effector, metres
+    rel = x[:, 3 * j:3 * j + 3] / env.contract.inv_extent  # object minus end effector, metres
     distance, height, u = np.linalg.norm(rel[:, :2], axis=1), -rel[:, 2], utility(x)
-    print(f"buffer of U_g: {size} perceptions, {int((y == 0).sum())} labelled 0; around {env._names[j]}:")
+    print(f"buffer of U_g: {size} perceptions, {int((y == 0).sum())} labelled 0; around {names[j]}:")
     for d0, d1 in zip(DISTANCES, DISTANCES[1:]):
         for h0, h1 in zip(HEIGHTS, HEIGHTS[1:]):
             k = (distance >= d0) & (distance < d1) & (height >= h0) & (height < h1)

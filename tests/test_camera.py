@@ -41,7 +41,7 @@ def object_mask(env, name: str, at: str | None = None) -> np.ndarray:
     """Pixels of object ``name``'s footprint, drawn at object ``at`` (default: its own position)."""
     obj = env.scenario.object(name)
     x, y = env.scenario.object(at or name).position
-    return env.scene.camera.disk(x, y, obj.size)
+    return env.scene.renderer.camera.disk(x, y, obj.size)
 
 
 # --- frames change exactly with events ------------------------------------------------------------------
@@ -118,7 +118,7 @@ def test_grasped_cylinder_disappears_and_placed_cylinder_shows_in_box():
     obs, _ = env.reset(seed=0)
     cyl_home = object_mask(env, "red_cylinder")
     cyl_in_box = object_mask(env, "red_cylinder", at="square_box")
-    box = object_mask(env, "square_box") | env.scene.camera.square(
+    box = object_mask(env, "square_box") | env.scene.renderer.camera.square(
         *env.scenario.object("square_box").position, env.scenario.object("square_box").size)
     # At the start the cylinder is drawn in its holder and the box is empty.
     assert (obs["image"][cyl_home] == RED).all()
@@ -163,7 +163,7 @@ def test_reach2d_lit_ball_changes_only_its_pixels():
     assert reach_ball(env, "ball_3") == ["G3"]
     diff = (env.scene.clean_frame != before).any(axis=-1)
     obj = env.scenario.object("ball_3")
-    mask = env.scene.camera.disk(*obj.position, obj.size)
+    mask = env.scene.renderer.camera.disk(*obj.position, obj.size)
     assert diff.any() and not (diff & ~mask).any()
 
 

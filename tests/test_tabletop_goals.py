@@ -149,7 +149,7 @@ def test_phase1_orange_button_gone(table1):
     table1("orange_button", [])
     # Its pixels are gone: the table shows where the button was.
     obj = env.scenario.object("orange_button")
-    mask = env.scene.camera.disk(*obj.position, obj.size)
+    mask = env.scene.renderer.camera.disk(*obj.position, obj.size)
     assert mask.sum() > 0
     frame = env.scene.clean_frame
     assert (frame[mask] == np.array(env.scene.background, dtype=np.uint8)).all()

@@ -23,7 +23,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from ..scenarios import Scenario
-from .rendering import TopCamera
+from .rendering import TopCamera, TopView
 from .scene import Scene, SceneEnvMixin, is_partial_reset, resolve_scenario
 
 __all__ = ["Reach2DEnv"]
@@ -61,7 +61,7 @@ class Reach2DEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.floa
         self._bounds = (x0, x1, y0, y1)
         # The whole plane with a margin; balls are drawn at least 3 px wide so they show at 64x64.
         camera = TopCamera((x0 - 100, x1 + 100), (y0 - 50, y1 + 100), image_size, min_radius=3.0)
-        self.scene = Scene(self.scenario, camera, _PLANE, alpha_off=0.25)
+        self.scene = Scene(self.scenario, TopView(camera, self.scenario.objects, _PLANE, alpha_off=0.25))
         self._balls = [(o.name, o.position) for o in self.scenario.objects]
         self._centres = np.array([p for _, p in self._balls])
         n = len(self._balls)

@@ -1,7 +1,7 @@
 """Top-view camera frames drawn in numpy (SPEC §3: objects only, the arm is never drawn).
 
-A frame depends only on the discrete state of the scene (what is lit, held, placed, absent), so the
-environments draw each distinct frame once and cache it: stepping costs no drawing at all.
+A frame depends only on the discrete state of the scene (what is lit, held, placed, absent), so a
+:class:`TopView` draws each distinct frame once and caches it: stepping costs no drawing at all.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from ..scenarios import ObjectSpec
 from ..scenarios.world import WorldState
 
-__all__ = ["TopCamera", "COLORS", "draw_scene"]
+__all__ = ["TopCamera", "TopView", "COLORS", "draw_scene"]
 
 Frame = NDArray[np.uint8]
 
@@ -105,3 +105,31 @@ def draw_scene(camera: TopCamera, objects: tuple[ObjectSpec, ...], state: WorldS
             frame[camera.disk(x, y, obj.size)] = COLORS.get(obj.color, COLORS["red"])
     frame.flags.writeable = False
     return frame
+
+
+class TopView:
+    """The numpy renderer of a :class:`~hgrail.envs.scene.Scene`: each distinct frame drawn once, then cached.
+
+    Parameters
+    ----------
+    camera
+        The top camera that draws frames.
+    objects
+        The scenario's objects.
+    background
+        RGB colour of the table (or plane).
+    alpha_off
+        Opacity of an unlit button's colour over the background.
+    """
+
+    def __init__(self, camera: TopCamera, objects: tuple[ObjectSpec, ...], background: tuple[int, int, int],
+                 alpha_off: float = 0.55) -> None:
+        self.camera, self.objects, self.background, self.alpha_off = camera, objects, background, alpha_off
+        self._frames: dict[tuple[WorldState, frozenset[str]], Frame] = {}
+
+    def frame(self, state: WorldState, absent: frozenset[str]) -> Frame:
+        """The (read-only) frame of ``state`` with the ``absent`` objects off the table."""
+        key = (state, absent)
+        if key not in self._frames:
+            self._frames[key] = draw_scene(self.camera, self.objects, state, absent, self.background, self.alpha_off)
+        return self._frames[key]

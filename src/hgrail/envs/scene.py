@@ -2,7 +2,9 @@
 
 Each environment owns its geometry (where the end effector is, which object it touches) and hands the
 touched objects to :meth:`Scene.touch`; the scene applies the scenario's rules and keeps the frame,
-the ground-truth flags and the events of the step up to date.
+the ground-truth flags and the events of the step up to date. The frame comes from the scene's renderer
+(the numpy :class:`~hgrail.envs.rendering.TopView`) or, without one, from the env (MuJoCo, a camera),
+which sets :attr:`Scene.clean_frame` itself.
 """
 
 from __future__ import annotations
@@ -16,9 +18,9 @@ from numpy.typing import NDArray
 
 from ..scenarios import Scenario, ScenarioError, load_scenario
 from ..scenarios.world import START, Contact, WorldState
-from .rendering import TopCamera, draw_scene
+from .rendering import TopCamera, TopView
 
-__all__ = ["Scene", "PhysicalScene", "SceneEnvMixin", "resolve_scenario", "is_partial_reset"]
+__all__ = ["Scene", "SceneEnvMixin", "resolve_scenario", "is_partial_reset"]
 
 
 def resolve_scenario(scenario: str | Scenario, env: str) -> Scenario:
@@ -75,26 +77,33 @@ class Scene:
     ----------
     scenario
         A validated scenario.
-    camera
-        The top camera that draws frames.
-    background
-        RGB colour of the table (or plane).
-    alpha_off
-        Opacity of an unlit button's colour over the background.
+    renderer
+        Draws the frame of each discrete state; ``None`` when the env gives the frames (MuJoCo, a
+        camera: it sets :attr:`clean_frame` itself).
     """
 
-    def __init__(self, scenario: Scenario, camera: TopCamera, background: tuple[int, int, int],
-                 alpha_off: float = 0.55) -> None:
+    def __init__(self, scenario: Scenario, renderer: TopView | None = None) -> None:
         self.scenario = scenario
-        self.camera = camera
-        self.background = background
-        self.alpha_off = alpha_off
+        self.renderer = renderer
         self.rules = scenario.world_rules()
-        self._frames: dict[tuple[WorldState, frozenset[str]], NDArray[np.uint8]] = {}
+        self.clean_frame: NDArray[np.uint8] | None = None  #: the noiseless frame of now
         self.phase = 0
         self._phase_rules = scenario.phases[0].rules()
         self.state = START
         self._refresh()
+
+    # experiment/given.py draws the goals' frames with the renderer's camera, background and opacity.
+    @property
+    def camera(self) -> TopCamera | None:
+        return None if self.renderer is None else self.renderer.camera
+
+    @property
+    def background(self) -> tuple[int, int, int] | None:
+        return None if self.renderer is None else self.renderer.background
+
+    @property
+    def alpha_off(self) -> float | None:
+        return None if self.renderer is None else self.renderer.alpha_off
 
     # --- phase and state ----------------------------------------------------------------------
     @property
@@ -131,18 +140,25 @@ class Scene:
                 return tuple(n for n, b, a in zip(self.rules.goal_names, before, self.flags) if a and not b)
         return ()
 
+    def allows(self, contact: Contact) -> bool:
+        """Whether ``contact`` would change the discrete state now (its goal's precondition holds)."""
+        return self.rules.apply(self.state, contact, self._phase_rules) is not None
+
+    def drop(self) -> None:
+        """The held cylinder left the fingers (physics, a real gripper): nothing is held any more."""
+        self.state = WorldState(self.state.lit, None, self.state.placed)
+        self._refresh()
+
     def _refresh(self) -> None:
         self.flags = self.rules.flags(self.state)
         self.flag_map = MappingProxyType(dict(zip(self.rules.goal_names, self.flags)))
-        key = (self.state, self.absent)
-        if key not in self._frames:
-            self._frames[key] = draw_scene(self.camera, self.scenario.objects, self.state, self.absent,
-                                           self.background, self.alpha_off)
-        self.clean_frame = self._frames[key]
+        if self.renderer is not None:
+            self.clean_frame = self.renderer.frame(self.state, self.absent)
 
     # --- observation --------------------------------------------------------------------------
     def frame(self, noise: float, rng: np.random.Generator) -> NDArray[np.uint8]:
         """The camera frame, with Gaussian pixel noise of standard deviation ``noise`` (0-255 scale)."""
+        assert self.clean_frame is not None, "an env without a renderer sets clean_frame before observing"
         if noise <= 0.0:
             return self.clean_frame.copy()  # a new array each step: users keep the frames they get
         noisy = rng.standard_normal(self.clean_frame.shape, dtype=np.float32)
@@ -165,25 +181,4 @@ class Scene:
         """Restore a :meth:`get_state` snapshot."""
         self.set_phase(int(snap["phase"]))
         self.state = WorldState(frozenset(snap["lit"]), snap["held"], frozenset(tuple(p) for p in snap["placed"]))
-        self._refresh()
-
-
-class PhysicalScene(Scene):
-    """The twin's discrete :class:`Scene` without its numpy drawing (MuJoCo or a camera gives the frames).
-
-    Adds what physics needs: asking whether a contact would change the state, and dropping a cylinder
-    that slipped out of the gripper.
-    """
-
-    def _refresh(self) -> None:
-        self.flags = self.rules.flags(self.state)
-        self.flag_map = MappingProxyType(dict(zip(self.rules.goal_names, self.flags)))
-
-    def allows(self, contact: Contact) -> bool:
-        """Whether ``contact`` would change the discrete state now (its goal's precondition holds)."""
-        return self.rules.apply(self.state, contact, self._phase_rules) is not None
-
-    def drop(self) -> None:
-        """The held cylinder left the fingers: nothing is held any more."""
-        self.state = WorldState(self.state.lit, None, self.state.placed)
         self._refresh()

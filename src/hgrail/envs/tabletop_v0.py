@@ -2,12 +2,8 @@
 
 No physics engine: the end effector moves at most ``max_move`` (5 cm) per step inside the workspace;
 buttons latch when touched from above; grasp and release are automatic. The camera is a 64x64 top
-view of the table in which the arm is never drawn.
-
-Perception layout (all floats; ``n`` objects in scenario order, ``b`` buttons):
-``[3n]`` object position minus end effector, per axis divided by the workspace extent (a held cylinder
-reads 0; an absent object reads the sentinel 0); ``[n]`` presence bits; ``[b]`` button lit bits;
-``[1]`` gripper force (holding something).
+view of the table in which the arm is never drawn. Spaces and perception: the tabletop contract
+(:mod:`hgrail.envs.contract`), unclipped (see :class:`~hgrail.envs.contract.TabletopContract`).
 """
 
 from __future__ import annotations
@@ -16,12 +12,12 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import NDArray
 
 from ..scenarios import Scenario
 from ..scenarios.world import Contact
-from .rendering import TopCamera
+from .contract import TabletopContract
+from .rendering import TopCamera, TopView
 from .scene import Scene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario
 
 __all__ = ["TabletopEnv"]
@@ -62,27 +58,18 @@ class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.flo
         self._press = (press_radius**2, press_height)
         self._grasp = (grasp_radius**2, grasp_height)
         self._release = (release_radius**2, release_height)
-        self.start_height = min(max(start_height, self.scenario.workspace["z"][0]), self.scenario.workspace["z"][1])
-        ws = self.scenario.workspace
-        self._low = np.array([ws["x"][0], ws["y"][0], ws["z"][0]])
-        self._high = np.array([ws["x"][1], ws["y"][1], ws["z"][1]])
-        self._inv_extent = 1.0 / (self._high - self._low)
-        self._bounds = (tuple(self._low.tolist()), tuple(self._high.tolist()))
-        self.scene = Scene(self.scenario, self._camera(image_size), _TABLE)
-        objects = self.scenario.objects
-        self._names = [o.name for o in objects]
-        self._home = {o.name: (o.position[0], o.position[1]) for o in objects}
-        self._buttons = [o.name for o in objects if o.kind == "button"]
-        self._cylinders = [o.name for o in objects if o.kind == "cylinder"]
-        self._boxes = [o.name for o in objects if o.kind == "box"]
-        n, b = len(objects), len(self._buttons)
-        self.observation_space = spaces.Dict({
-            "perception": spaces.Box(-1.0, 1.0, shape=(4 * n + b + 1,), dtype=np.float64),
-            "image": spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8),
-        })
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        self.ee: tuple[float, float, float] = (float(np.mean(ws["x"])), float(np.mean(ws["y"])), self.start_height)
+        self.contract = TabletopContract(self.scenario, image_size, clip=False)
+        self.observation_space, self.action_space = self.contract.observation_space, self.contract.action_space
+        self.start_height = self.contract.height(start_height)
+        self._inv_extent = self.contract.inv_extent  # experiment/oracle.py reads it
+        self.scene = Scene(self.scenario, self._renderer(image_size))
+        self._home = {o.name: (o.position[0], o.position[1]) for o in self.scenario.objects}
+        self.ee: tuple[float, float, float] = self.contract.centre(self.start_height)
         self._sync()
+
+    def _renderer(self, size: int) -> TopView | None:
+        """The numpy top view of the table (the real cell's frames come from its camera instead)."""
+        return TopView(self._camera(size), self.scenario.objects, _TABLE)
 
     def _camera(self, size: int) -> TopCamera:
         # A square view centred on the workspace with a 5 cm margin: pixels are square, as in a camera.
@@ -101,7 +88,7 @@ class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.flo
         super().reset(seed=seed)
         if not is_partial_reset(options):
             self.scene.reset()
-        xy = self.np_random.uniform(self._low[:2], self._high[:2])
+        xy = self.np_random.uniform(self.contract.low[:2], self.contract.high[:2])
         self.ee = (float(xy[0]), float(xy[1]), self.start_height)
         self._sync()
         return self._observation(), self.scene.info(())
@@ -109,19 +96,11 @@ class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.flo
     def step(self, action: NDArray[np.float32]):
         """Move the end effector; touching an object may fire one ground-truth event."""
         a, norm = check_action(action)
-        if norm > 1e-12:
-            ax, ay, az = a.tolist()
-            # Direction of the action, at speed min(|a|, 1): one step moves at most max_move.
-            k = self.max_move * min(norm, 1.0) / norm
-            (x0, y0, z0), (x1, y1, z1) = self._bounds
-            x, y, z = self.ee
-            self.ee = (min(max(x + k * ax, x0), x1), min(max(y + k * ay, y0), y1), min(max(z + k * az, z0), z1))
+        self.ee = self.contract.target(self.ee, a, norm, self.max_move)
         events = self.scene.touch(self._contacts())
         if events:
             self._sync()
         return self._observation(), 0.0, False, False, self.scene.info(events)
-
-
 
     def predict_perception(self, actions: NDArray[np.float64]) -> NDArray[np.float64]:
         """The env's exact kinematic model: the next perception for each candidate action, from now.
@@ -132,10 +111,8 @@ class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.flo
         a = np.asarray(actions, dtype=np.float64).reshape(-1, 3)
         norm = np.sqrt(np.einsum("ij,ij->i", a, a))
         k = self.max_move * np.minimum(norm, 1.0) / np.maximum(norm, 1e-12)
-        ee = np.clip(np.asarray(self.ee) + k[:, None] * a, self._low, self._high)
-        rel = (self._obj_pos[None] - ee[:, None]) * self._scale[None]
-        return np.concatenate((rel.reshape(len(a), -1), np.broadcast_to(self._tail, (len(a), self._tail.size))),
-                              axis=1)
+        ee = np.clip(np.asarray(self.ee) + k[:, None] * a, self.contract.low, self.contract.high)
+        return self.contract.perceptions(self._obj_pos, ee, self._scale, self._tail)
 
     def get_state(self) -> dict[str, Any]:
         """Exact snapshot: end effector, scene, phase and the env's random generator."""
@@ -153,42 +130,34 @@ class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.flo
     # --- geometry -----------------------------------------------------------------------------
     def _contacts(self) -> list[Contact]:
         x, y, z = self.ee
-        state = self.scene.state
+        state, c = self.scene.state, self.contract
         out: list[Contact] = []
         r2, h = self._press
         if z <= h:
-            out += [("press", b) for b in self._buttons if _near(self._home[b], x, y, r2)]
+            out += [("press", b) for b in c.buttons if _near(self._home[b], x, y, r2)]
         if state.held is None:
             r2, h = self._grasp
             if z <= h:
-                out += [("grab", c) for c in self._cylinders if _near(self._home[c], x, y, r2)]
+                out += [("grab", cyl) for cyl in c.cylinders if _near(self._home[cyl], x, y, r2)]
         else:
             r2, h = self._release
             if z <= h:
-                out += [("place", state.held, box) for box in self._boxes if _near(self._home[box], x, y, r2)]
+                out += [("place", state.held, box) for box in c.boxes if _near(self._home[box], x, y, r2)]
         return out
 
     def _sync(self) -> None:
         """Recompute what changes only with the scene: object positions, presence, bits."""
-        state, absent = self.scene.state, self.scene.absent
+        state = self.scene.state
         placed = dict(state.placed)
-        pos = np.zeros((len(self._names), 3))
-        for i, name in enumerate(self._names):
+        pos = np.zeros((len(self.contract.names), 3))
+        for i, name in enumerate(self.contract.names):
             pos[i, :2] = self._home[placed[name]] if name in placed else self._home[name]
         self._obj_pos = pos
-        present = np.array([n not in absent for n in self._names], dtype=np.float64)
-        # One factor per row: normalise by the workspace, and zero (the sentinel) the rows of absent
-        # objects and of the held cylinder, which sits at the end effector.
-        self._scale = present[:, None] * self._inv_extent
-        if state.held is not None:
-            self._scale[self._names.index(state.held)] = 0.0
-        lit = [b in state.lit for b in self._buttons]
-        self._tail = np.concatenate([present, lit, [state.held is not None]]).astype(np.float64)
+        present, self._scale = self.contract.scales(state, self.scene.absent)
+        self._tail = self.contract.tail(present, state)
 
     def _observation(self) -> dict[str, NDArray[Any]]:
-        rel = self._obj_pos - self.ee
-        rel *= self._scale
-        perception = np.concatenate((rel.ravel(), self._tail))
+        perception = self.contract.perception(self._obj_pos, self.ee, self._scale, self._tail)
         return {"perception": perception, "image": self.scene.frame(self.image_noise, self.np_random)}
 
 

@@ -1,13 +1,14 @@
 """``hgrail/UR5eReal-v0``: the tabletop on a real UR5e with a Robotiq 2F-85 (or on ``hgrail robot simulate``).
 
-The twin (:class:`~hgrail.envs.tabletop_v0.TabletopEnv`) is the base class: the spaces, the perception
-encoding, the action-to-displacement rule and the contact geometry are the twin's own code; only where
-the numbers come from changes. The end effector is the controller's TCP position; a press is a button's
-digital input; a grab closes the gripper and counts when it reports "object detected"; a place opens it
-over a box; object positions come from the camera's markers (a hidden marker: presence 0, its row the
-sentinel 0); the lit bits are the light outputs the controller reports; the frame is the camera image,
-downsampled. The scenario's rules decide, as in the twin, which contact is an event: the gripper is only
-closed or opened when that contact would change the scene.
+The twin (:class:`~hgrail.envs.tabletop_v0.TabletopEnv`) is the base class: the tabletop contract
+(:mod:`hgrail.envs.contract`: spaces, action rule, perception encoding, unclipped as in the twin) and the
+contact geometry are the twin's; only where the numbers come from changes. The end effector is the
+controller's TCP position; a press is a button's digital input; a grab closes the gripper and counts when
+it reports "object detected"; a place opens it over a box; object positions come from the camera's
+markers (a hidden marker: presence 0, its row the sentinel 0); the lit bits are the light outputs the
+controller reports; the frame is the camera image, downsampled (the scene has no renderer). The
+scenario's rules decide, as in the twin, which contact is an event: the gripper is only closed or opened
+when that contact would change the scene.
 
 Resets and snapshots are physical: a full reset (or restoring a snapshot) puts the cylinders where the
 scene says, by a scripted pick-and-place or by the operator (robot file ``reset.mode``).
@@ -28,8 +29,9 @@ from ..robot.markers import MarkerCamera, open_camera
 from ..robot.robot_file import RobotFile, load_robot
 from ..scenarios import Scenario
 from ..scenarios.world import Contact, WorldState
-from .scene import PhysicalScene, check_action, is_partial_reset
-from .tabletop_v0 import _TABLE, TabletopEnv
+from .rendering import TopView
+from .scene import check_action, is_partial_reset
+from .tabletop_v0 import TabletopEnv
 
 __all__ = ["UR5eRealEnv"]
 
@@ -51,7 +53,6 @@ class UR5eRealEnv(TabletopEnv):
                  **kwargs: Any) -> None:
         super().__init__(scenario, **kwargs)
         self.robot = robot if isinstance(robot, RobotFile) else load_robot(robot, self.scenario)
-        self.scene = PhysicalScene(self.scenario, self.scene.camera, _TABLE)
         self.link = URLink(self.robot)
         try:
             self.camera = self._open_camera()
@@ -61,6 +62,9 @@ class UR5eRealEnv(TabletopEnv):
         self._image_size = self.observation_space["image"].shape[0]
         self._home_xyz = {n: (*xy, 0.0) for n, xy in self._home.items()}
         self._sense()
+
+    def _renderer(self, size: int) -> TopView | None:
+        return None  # the frames are the camera's
 
     def _open_camera(self) -> SimCamera | MarkerCamera:
         return SimCamera(self.robot) if self.robot.simulated else open_camera(self.robot)
@@ -72,7 +76,7 @@ class UR5eRealEnv(TabletopEnv):
         if not is_partial_reset(options):
             self.scene.reset()
             self._arrange(self.scene.state)
-        xy = self.np_random.uniform(self._low[:2], self._high[:2])
+        xy = self.np_random.uniform(self.contract.low[:2], self.contract.high[:2])
         self._travel((float(xy[0]), float(xy[1]), self.start_height))
         self._sense()
         return self._observation(), self.scene.info(())
@@ -81,9 +85,7 @@ class UR5eRealEnv(TabletopEnv):
         """The twin's displacement, executed and waited for; then what the sensors say happened."""
         a, norm = check_action(action)
         if norm > 1e-12:
-            k = self.max_move * min(norm, 1.0) / norm
-            target = np.clip(np.asarray(self.ee) + k * a, self._low, self._high)
-            self.link.move(target)
+            self.link.move(self.contract.target(self.ee, a, norm, self.max_move))
         self._sense()
         events = self._act(self._contacts())
         if events:
@@ -121,8 +123,9 @@ class UR5eRealEnv(TabletopEnv):
         self._inputs = self.link.inputs()
         self._seen = self.camera.objects()
         TabletopEnv._sync(self)  # the twin's encoding from the scene (held, phase presence, scales)
-        present = self._tail[:len(self._names)]
-        for i, name in enumerate(self._names):
+        names = self.contract.names
+        present = self._tail[:len(names)]
+        for i, name in enumerate(names):
             p = self._seen.get(name)
             if name == self.scene.state.held:  # at the tool (its row is the sentinel), whether seen or not
                 continue
@@ -131,26 +134,23 @@ class UR5eRealEnv(TabletopEnv):
             else:
                 self._obj_pos[i] = p
         outputs = self.link.outputs()
-        lit = [float(outputs >> self.robot.button_lights[b] & 1) for b in self._buttons]
-        self._tail[len(self._names):len(self._names) + len(lit)] = lit
+        lit = [float(outputs >> self.robot.button_lights[b] & 1) for b in self.contract.buttons]
+        self._tail[len(names):len(names) + len(lit)] = lit
 
     def _observation(self) -> dict[str, NDArray[Any]]:
-        rel = (self._obj_pos - self.ee) * self._scale
-        frame = self.camera.frame(self._image_size)
-        if self.image_noise > 0:
-            noisy = frame + self.image_noise * self.np_random.standard_normal(frame.shape, dtype=np.float32)
-            frame = np.rint(np.clip(noisy, 0, 255)).astype(np.uint8)
-        return {"perception": np.concatenate((rel.ravel(), self._tail)), "image": frame}
+        self.scene.clean_frame = self.camera.frame(self._image_size)  # the twin's encoding and noise on it
+        return super()._observation()
 
     def _contacts(self) -> list[Contact]:
         """The twin's contacts, from the sensors: presses from the digital inputs, grab and place from
         the TCP and the perceived positions with the twin's radii and heights."""
         x, y, z = self.ee
         held = self.scene.state.held
-        out: list[Contact] = [("press", b) for b in self._buttons if self._inputs >> self.robot.button_inputs[b] & 1]
+        inputs = self.robot.button_inputs
+        out: list[Contact] = [("press", b) for b in self.contract.buttons if self._inputs >> inputs[b] & 1]
         r2, h = self._grasp if held is None else self._release
         if z <= h:
-            near = [n for n in (self._cylinders if held is None else self._boxes)
+            near = [n for n in (self.contract.cylinders if held is None else self.contract.boxes)
                     if self._seen.get(n) is not None and _near(self._seen[n], x, y, r2)]
             out += [("grab", c) for c in near] if held is None else [("place", held, box) for box in near]
         return out
@@ -172,7 +172,7 @@ class UR5eRealEnv(TabletopEnv):
     # --- the cell made to match the scene -------------------------------------------------------
     def _show_lights(self) -> None:
         """Light the lit buttons; wait until the controller reports the outputs switched."""
-        self.link.set_lights({self.robot.button_lights[b]: b in self.scene.state.lit for b in self._buttons})
+        self.link.set_lights({self.robot.button_lights[b]: b in self.scene.state.lit for b in self.contract.buttons})
 
     def _travel(self, xyz: tuple[float, ...]) -> None:
         """Go to ``xyz`` over the objects: up to the start height, across, down."""
@@ -188,7 +188,7 @@ class UR5eRealEnv(TabletopEnv):
         self._show_lights()
         self._sense()
         holding = self._holding()
-        want = {c: self._target(c, state) for c in self._cylinders if c not in self.scene.absent}
+        want = {c: self._target(c, state) for c in self.contract.cylinders if c not in self.scene.absent}
         for c in sorted(want, key=lambda c: want[c] is None):  # the one that stays in the gripper goes last
             have = None if c == holding else self._seen.get(c)
             if have is None and c != holding:
@@ -213,7 +213,7 @@ class UR5eRealEnv(TabletopEnv):
     def _holding(self) -> str | None:
         """The cylinder in the fingers, if the gripper holds one: of the cylinders on the table, the one
         seen nearest the tool (in x, y: a camera sees it from above), or the one not seen at all."""
-        present = [c for c in self._cylinders if c not in self.scene.absent]
+        present = [c for c in self.contract.cylinders if c not in self.scene.absent]
         if not present or not self.link.gripper.holding():
             return None
         return min(present, key=lambda c: 0.0 if self._seen.get(c) is None  # unseen: hidden by the fingers

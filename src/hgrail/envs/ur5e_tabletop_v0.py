@@ -1,7 +1,8 @@
 """``hgrail/UR5eTabletop-v0``: the RLDM-2025 tabletop as a MuJoCo simulation (issue 6, SPEC §3, §4.1).
 
-The same scenario files, observation and action spaces, perception layout and ``info`` as the kinematic
-twin :class:`~hgrail.envs.tabletop_v0.TabletopEnv`; the discrete goal semantics (latching buttons,
+The same scenario files, tabletop contract (:mod:`hgrail.envs.contract`: spaces, action rule, perception
+encoding; clipped here) and ``info`` as the kinematic twin :class:`~hgrail.envs.tabletop_v0.TabletopEnv`;
+the discrete goal semantics (latching buttons,
 preconditions per phase, exclusive goals, phase changes, partial reset) are the twin's own
 :class:`~hgrail.envs.scene.Scene` and :class:`~hgrail.scenarios.world.WorldRules`. What differs is where
 the facts come from: MuJoCo's physics.
@@ -28,11 +29,8 @@ and ``mink`` 1.3.0 solves the same IK 12x slower than the hand-written DLS (1.4 
 and collision avoidance the tabletop does not need. DLS IK is still used, kinematically, to place the
 arm at a reset.
 
-Camera: a fixed orthographic top camera, 64x64, rendered offscreen (EGL) with only geom group 0 (the
-scene's objects: the robot is hidden, a held cylinder moves to group 1 and is hidden too), without
-shadows, reflections, skybox or MSAA. The frame is a pure function of what it shows (button caps'
-heights, colours, cylinders' poses, quantised to 1 mm and 0.001), so frames are cached by that key and a
-step renders only when something visible moved: exact (the key holds everything the frame depends on).
+Camera: the agent's frame is :class:`~hgrail.envs.mujoco_render.AgentCamera`'s top view of the objects
+(the robot and a held cylinder hidden), rendered only when something visible moved.
 """
 
 from __future__ import annotations
@@ -43,11 +41,12 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import NDArray
 
 from ..scenarios import Scenario
 from ..scenarios.world import Contact, WorldState
+from .contract import TabletopContract
+from .mujoco_render import AgentCamera, fast_flags
 from .mujoco_scene import (
     BOX_WALL_HEIGHT,
     BUTTON_PRESSED,
@@ -59,9 +58,9 @@ from .mujoco_scene import (
     import_mujoco,
     park,
 )
-from .scene import PhysicalScene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario
+from .scene import Scene, SceneEnvMixin, check_action, is_partial_reset, resolve_scenario
 
-__all__ = ["UR5eTabletopEnv", "PhysicalScene"]
+__all__ = ["UR5eTabletopEnv"]
 
 _CHUNK = 5  # physics steps between checks of the settling condition
 _RAMP = 0.015  # metres the mocap target moves per chunk (1.5 m/s)
@@ -72,8 +71,6 @@ _AT_REST = 0.0005  # settled: moving less than 0.5 mm over a chunk (5 cm/s)
 _OPEN, _CLOSED = 0.0, 255.0  # 2F-85 actuator range
 _REACH = 0.90  # horizontal reach of the fingertips pointing down (measured with the IK: 0.92 m)
 _MIN_REACH = 0.15
-_RENDER_QUANT = (1e-3, 1e-3)  # metres, quaternion units
-_CACHE = 4096
 
 
 class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.float32]]):
@@ -108,37 +105,26 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
         self.render_mode, self.image_noise, self.max_move = render_mode, float(image_noise), max_move
         self._grasp = (grasp_radius, grasp_height, approach_height)
         self._release = (release_radius, release_height)
-        ws = self.scenario.workspace
-        self._low = np.array([ws["x"][0], ws["y"][0], ws["z"][0]])
-        self._high = np.array([ws["x"][1], ws["y"][1], ws["z"][1]])
-        self.start_height = min(max(start_height, self._low[2]), self._high[2])
-        self._inv_extent = 1.0 / (self._high - self._low)
+        # Clipped: physics carries the fingertips a little past the workspace (see TabletopContract).
+        self.contract = c = TabletopContract(self.scenario, image_size, clip=True)
+        self.observation_space, self.action_space = c.observation_space, c.action_space
+        self.start_height = c.height(start_height)
         # The fingertips stop _CLEARANCE above the table: pressed on it they grind and never settle.
-        self._floor = self._low + (0.0, 0.0, max(0.0, _CLEARANCE - self._low[2]))
+        self._floor = c.low + (0.0, 0.0, max(0.0, _CLEARANCE - c.low[2]))
         self.position_tolerance = 2 * _TOLERANCE  #: how close scripted tests can expect the fingertips to get
         self.sm: SceneModel = build_scene(self.scenario, model_dir)
         self.model = self.sm.model
         self.data = self.mujoco.MjData(self.model)
-        self.scene = PhysicalScene(self.scenario, None, (0, 0, 0))  # type: ignore[arg-type]
-        objects = self.scenario.objects
-        self._names = [o.name for o in objects]
-        self._kind = {o.name: o.kind for o in objects}
-        self._buttons = [o.name for o in objects if o.kind == "button"]
-        self._cylinders = [o.name for o in objects if o.kind == "cylinder"]
-        self._boxes = [o for o in objects if o.kind == "box"]
-        n, b = len(objects), len(self._buttons)
-        self.observation_space = spaces.Dict({
-            "perception": spaces.Box(-1.0, 1.0, shape=(4 * n + b + 1,), dtype=np.float64),
-            "image": spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8),
-        })
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self.scene = Scene(self.scenario)  # no renderer: the frames are MuJoCo's
+        self._kind = {o.name: o.kind for o in self.scenario.objects}
+        self._boxes = [o for o in self.scenario.objects if o.kind == "box"]
         self._state_size = self.mujoco.mj_stateSize(self.model, self.mujoco.mjtState.mjSTATE_INTEGRATION)
         self._releasing: str | None = None  # the box the gripper opened over, until the cylinder lands
-        self._camera = _AgentCamera(self, image_size)
+        self._camera = AgentCamera(self.mujoco, self.sm, c.buttons, c.cylinders, image_size)
         self._viewer: Any = None
         self._calibrate()
         self._full_reset_physics()
-        self._place_arm(np.array([np.mean(ws["x"]), np.mean(ws["y"]), self.start_height]), None)
+        self._place_arm(np.array(c.centre(self.start_height)), None)
         self._sync()
 
     # --- set-up -------------------------------------------------------------------------------
@@ -169,7 +155,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
             self.scene.reset()
             self._releasing = None
             self._full_reset_physics()
-        xy = self.np_random.uniform(self._low[:2], self._high[:2])
+        xy = self.np_random.uniform(self.contract.low[:2], self.contract.high[:2])
         self._place_arm(self._reachable(np.array([xy[0], xy[1], self.start_height])), self.scene.state.held)
         self._sync()
         return self._observation(), self.scene.info(())
@@ -177,20 +163,12 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
     def step(self, action: NDArray[np.float32]):
         """Move the fingertips up to ``max_move`` along the action; physics decides what happens."""
         a, norm = check_action(action)
-        target = self._ee.copy()
-        if norm > 1e-12:
-            target += a * (self.max_move * min(norm, 1.0) / norm)
-        target = self._reachable(np.clip(target, self._floor, self._high))
-        self._simulate(target)
+        self._simulate(self._reachable(np.array(self.contract.target(self.ee, a, norm, self.max_move, self._floor))))
         before = self.scene.state
         events = self.scene.touch(self._contacts())
         self._clamp_changes(before)
         self._sync()
         return self._observation(), 0.0, False, False, self.scene.info(events)
-
-    def render(self) -> NDArray[np.uint8] | None:
-        """The noiseless 64x64 agent frame (``render_mode="rgb_array"``)."""
-        return self._frame.copy() if self.render_mode == "rgb_array" else None
 
     def set_phase(self, index: int) -> None:
         """Apply phase ``index``; objects that leave are parked, a held one leaves the gripper."""
@@ -213,7 +191,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
         the env's random generator: JSON-ready."""
         buf = np.empty(self._state_size)
         self.mujoco.mj_getState(self.model, self.data, buf, self.mujoco.mjtState.mjSTATE_INTEGRATION)
-        clamps = {c: self.model.eq_data[self.sm.clamp[c], 3:10].tolist() for c in self._cylinders}
+        clamps = {c: self.model.eq_data[self.sm.clamp[c], 3:10].tolist() for c in self.contract.cylinders}
         return {"physics": buf.tolist(), "scene": self.scene.get_state(), "releasing": self._releasing,
                 "clamps": clamps, "rng": self.np_random.bit_generator.state}
 
@@ -280,7 +258,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
                         return _OPEN
             return _CLOSED
         radius, height, approach = self._grasp
-        for cyl in self._cylinders:
+        for cyl in self.contract.cylinders:
             pos = self.data.xpos[self.sm.body[cyl]]
             if cyl in self.scene.absent or _dist_xy(tip, pos) > radius or tip[2] > approach:
                 continue
@@ -306,11 +284,11 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
     def _contacts(self) -> list[Contact]:
         """What physics says happened, as the twin's contacts: presses, then grab / place / drop."""
         d, state = self.data, self.scene.state
-        out: list[Contact] = [("press", b) for b in self._buttons
+        out: list[Contact] = [("press", b) for b in self.contract.buttons
                               if b not in self.scene.absent and -d.qpos[self.sm.button_qpos[b]] >= BUTTON_PRESSED]
         if state.held is None:
             if d.ctrl[0] == _CLOSED:
-                out += [("grab", c) for c in self._cylinders if self._touching_pads(c)]
+                out += [("grab", c) for c in self.contract.cylinders if self._touching_pads(c)]
             return out
         if self._releasing is not None:
             box = next(b for b in self._boxes if b.name == self._releasing)
@@ -371,7 +349,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
         d.qpos[self.sm.arm_qpos] = self._home_arm
         d.qpos[self.sm.gripper_qpos] = self._closed_fingers
         d.ctrl[0] = _CLOSED
-        for c in self._cylinders:
+        for c in self.contract.cylinders:
             x, y, z = self.sm.home[c]
             self._clamp(c, np.array([x, y, z, 1.0, 0.0, 0.0, 0.0]))
         self._apply_phase()
@@ -380,7 +358,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
         """Park absent objects; put present cylinders that were parked back home; colours and groups."""
         m, d = self.model, self.data
         absent = self.scene.absent
-        for name in self._names:
+        for name in self.contract.names:
             kind = self._kind[name]
             if kind == "cylinder":
                 adr = self.sm.cylinder_qpos[name]
@@ -398,9 +376,9 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
     def _apply_visuals(self) -> None:
         """Cap colours from the lit set; a held cylinder leaves the agent's geom group."""
         state = self.scene.state
-        for b in self._buttons:
+        for b in self.contract.buttons:
             self.model.geom_rgba[self.sm.cap_geom[b]] = button_rgba(self.scenario.object(b).color, b in state.lit)
-        for c in self._cylinders:
+        for c in self.contract.cylinders:
             self.model.geom_group[self.sm.cylinder_geom[c]] = 1 if state.held == c else 0
 
     def _place_arm(self, target: NDArray[np.float64], held: str | None) -> None:
@@ -463,23 +441,17 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
     def _sync(self) -> None:
         self._apply_visuals()
         self._ee = self.data.site_xpos[self.sm.tip_site].copy()
-        state, absent = self.scene.state, self.scene.absent
-        present = np.array([n not in absent for n in self._names], dtype=np.float64)
-        pos = np.zeros((len(self._names), 3))
-        for i, name in enumerate(self._names):
+        state = self.scene.state
+        pos = np.zeros((len(self.contract.names), 3))
+        for i, name in enumerate(self.contract.names):
             if self._kind[name] == "cylinder":
                 pos[i] = self.data.xpos[self.sm.body[name]]
                 pos[i, 2] -= CYLINDER_HALF
             else:
                 pos[i, :2] = self.scenario.object(name).position
-        scale = present[:, None] * self._inv_extent
-        if state.held is not None:
-            scale[self._names.index(state.held)] = 0.0
-        rel = np.clip((pos - self._ee) * scale, -1.0, 1.0)
-        lit = [b in state.lit for b in self._buttons]
-        self._perception = np.concatenate((rel.ravel(), present, lit, [state.held is not None])).astype(np.float64)
-        self._frame = self._camera.frame()
-        self.scene.clean_frame = self._frame
+        present, scale = self.contract.scales(state, self.scene.absent)
+        self._perception = self.contract.perception(pos, self._ee, scale, self.contract.tail(present, state))
+        self.scene.clean_frame = self._camera.frame(self.data, state, self.scene.absent)
 
     def _observation(self) -> dict[str, NDArray[Any]]:
         return {"perception": self._perception.copy(), "image": self.scene.frame(self.image_noise, self.np_random)}
@@ -498,7 +470,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
             if self._viewer is not None:
                 self._viewer.close()
             self._viewer = mj.Renderer(self.model, height, width)
-            _fast_flags(mj, self._viewer)
+            fast_flags(mj, self._viewer)
         option = mj.MjvOption()
         option.geomgroup[:] = [1, 1, 1, 0, 0, 0] if view == "perspective" else [1, 0, 0, 0, 0, 0]
         self._viewer.update_scene(self.data, camera=view, scene_option=option)
@@ -507,69 +479,6 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
 
 _ARM_BODIES = ("ur/shoulder_link", "ur/upper_arm_link", "ur/forearm_link", "ur/wrist_1_link", "ur/wrist_2_link",
                "ur/wrist_3_link")
-
-
-class _AgentCamera:
-    """The 64x64 top view of the objects, rendered from a scratch MjData that holds only what the frame
-    shows (quantised), and cached by it."""
-
-    def __init__(self, env: UR5eTabletopEnv, size: int) -> None:
-        mj = env.mujoco
-        self.env, self.mj = env, mj
-        self.renderer = mj.Renderer(env.model, size, size)
-        _fast_flags(mj, self.renderer)
-        self.option = mj.MjvOption()
-        self.option.geomgroup[:] = [1, 0, 0, 0, 0, 0]
-        self.data = mj.MjData(env.model)
-        self.cache: dict[tuple, NDArray[np.uint8]] = {}
-
-    def key(self) -> tuple:
-        env, d = self.env, self.env.data
-        state = env.scene.state
-        qb, qq = _RENDER_QUANT
-        caps = tuple(round(float(d.qpos[env.sm.button_qpos[b]]) / qb) for b in env._buttons)
-        cyl = []
-        for c in env._cylinders:
-            if state.held == c:
-                cyl.append(None)
-                continue
-            q = d.qpos[env.sm.cylinder_qpos[c]:env.sm.cylinder_qpos[c] + 7]
-            cyl.append(tuple(round(float(v) / qb) for v in q[:3]) + tuple(round(float(v) / qq) for v in q[3:]))
-        return (caps, tuple(cyl), state.lit, env.scene.absent)
-
-    def frame(self) -> NDArray[np.uint8]:
-        key = self.key()
-        hit = self.cache.get(key)
-        if hit is not None:
-            return hit
-        env, d, mj = self.env, self.data, self.mj
-        qb, qq = _RENDER_QUANT
-        caps, cyls = key[0], key[1]
-        for b, v in zip(env._buttons, caps):
-            d.qpos[env.sm.button_qpos[b]] = v * qb
-        for c, v in zip(env._cylinders, cyls):
-            if v is not None:
-                adr = env.sm.cylinder_qpos[c]
-                d.qpos[adr:adr + 3] = np.array(v[:3]) * qb
-                d.qpos[adr + 3:adr + 7] = np.array(v[3:]) * qq
-        mj.mj_kinematics(env.model, d)
-        mj.mj_camlight(env.model, d)
-        self.renderer.update_scene(d, camera="top", scene_option=self.option)
-        frame = self.renderer.render().copy()
-        frame.flags.writeable = False
-        if len(self.cache) >= _CACHE:
-            self.cache.clear()
-        self.cache[key] = frame
-        return frame
-
-    def close(self) -> None:
-        self.renderer.close()
-
-
-def _fast_flags(mj: Any, renderer: Any) -> None:
-    """Shadows, reflections and skybox off: 10-30x faster on llvmpipe (feasibility §2)."""
-    for flag in (mj.mjtRndFlag.mjRND_SHADOW, mj.mjtRndFlag.mjRND_REFLECTION, mj.mjtRndFlag.mjRND_SKYBOX):
-        renderer.scene.flags[flag] = False
 
 
 def _resolve(scenario: str | Scenario) -> Scenario:

@@ -16,7 +16,6 @@ import threading
 import numpy as np
 from numpy.typing import NDArray
 
-from ..envs.rendering import draw_scene
 from ..envs.tabletop_v0 import TabletopEnv
 from ..scenarios import Scenario
 from ..scenarios.world import WorldState
@@ -42,14 +41,12 @@ class SimWorld:
         self.lock = threading.RLock()
         self.digital_outputs = 0
         self.absent: frozenset[str] = frozenset()
-        self._frames: dict[tuple[WorldState, frozenset[str]], NDArray[np.uint8]] = {}
         self.reset()
 
     def reset(self) -> None:
         """Every object at its scenario position, the gripper open, the tool at the twin's start height."""
         with self.lock:
-            ws = self.scenario.workspace
-            self.tcp = (float(np.mean(ws["x"])), float(np.mean(ws["y"])), self.twin.start_height)
+            self.tcp = self.twin.contract.centre(self.twin.start_height)
             self.where = {o.name: (*o.position, 0.0) for o in self.scenario.objects}
             self.closed, self.held = False, None
 
@@ -70,7 +67,7 @@ class SimWorld:
             self.closed = True
             if self.held is None:
                 r2, h = self.twin._grasp
-                self.held = next((c for c in self.twin._cylinders if c not in self.absent and self.tcp[2] <= h
+                self.held = next((c for c in self.twin.contract.cylinders if c not in self.absent and self.tcp[2] <= h
                                   and _near(self.where[c], self.tcp, r2)), None)
             return self.held is not None
 
@@ -110,14 +107,10 @@ class SimWorld:
         """The twin's 64x64 top view of the current table (lights from the digital outputs)."""
         with self.lock:
             homes = {o.name: o.position for o in self.scenario.objects if o.kind in ("box", "holder")}
-            placed = frozenset((c, box) for c in self.twin._cylinders if c != self.held
-                               for box, xy in homes.items() if box in self.twin._boxes
+            placed = frozenset((c, box) for c in self.twin.contract.cylinders if c != self.held
+                               for box, xy in homes.items() if box in self.twin.contract.boxes
                                and math.dist(self.where[c][:2], xy) < 1e-9)
-            key = (WorldState(self.lit(), self.held, placed), self.absent)
-            if key not in self._frames:  # a frame depends only on the discrete state: draw each once
-                self._frames[key] = draw_scene(self.twin.scene.camera, self.scenario.objects, *key,
-                                               self.twin.scene.background, self.twin.scene.alpha_off)
-            return self._frames[key]
+            return self.twin.scene.renderer.frame(WorldState(self.lit(), self.held, placed), self.absent)
 
 
 def _near(obj: tuple[float, ...], tcp: tuple[float, ...], r2: float) -> bool:
