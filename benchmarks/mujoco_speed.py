@@ -20,6 +20,7 @@ from collections import defaultdict
 from typing import Any
 
 import numpy as np
+from reproduce_speed import cpu_counters, steal_share  # this folder's helpers (run as a script)
 
 from hgrail.envs.mujoco_scene import import_mujoco, robot_model_paths
 from hgrail.envs.ur5e_tabletop_v0 import UR5eTabletopEnv
@@ -77,10 +78,12 @@ def one_run(seed: int, steps: int) -> tuple[float, dict[str, float], float, int,
 
 
 def agent_facing(steps: int, repeats: int) -> None:
+    counters = cpu_counters()
     best = min((one_run(r, steps) for r in range(repeats)), key=lambda run: run[0])
     wall, totals, per_step, renders, cpu = best
     print(f"1. agent-facing: {steps / wall:,.0f} steps/s wall, {steps / cpu:,.0f} per CPU second "
-          f"(best of {repeats} x {steps} steps, render included)")
+          f"(best of {repeats} x {steps} steps, render included; stolen meanwhile: "
+          f"{steal_share(counters, cpu_counters())})")
     split = {"physics (weld move + gripper)": totals["_simulate"], "render 64x64 (cached)": totals["frame"],
              "IK at resets": totals["_solve_ik"]}
     split["rest (perception, contacts, rules)"] = wall - sum(split.values())
@@ -93,11 +96,11 @@ def agent_facing(steps: int, repeats: int) -> None:
 def render_cost(n: int = 200) -> None:
     env = UR5eTabletopEnv()
     env.reset(seed=0)
-    cam = env._camera
+    cam, what = env._camera, (env.data, env.scene.state, env.scene.absent)
     t0 = time.perf_counter()
     for _ in range(n):
         cam.cache.clear()
-        cam.frame()
+        cam.frame(*what)
     top = (time.perf_counter() - t0) / n
     env.render_view("perspective")
     t0 = time.perf_counter()

@@ -12,9 +12,12 @@ from gymnasium.utils.env_checker import check_env
 
 import hgrail
 from hgrail.envs import ENV_IDS
+from hgrail.envs.contract import TabletopContract
 from hgrail.envs.reach2d_v0 import Reach2DEnv
+from hgrail.envs.scene import Scene
 from hgrail.envs.tabletop_v0 import TabletopEnv
-from hgrail.scenarios import ScenarioError
+from hgrail.scenarios import ScenarioError, load_scenario
+from hgrail.scenarios.world import START
 from scripted import low_actions, reach_ball, tabletop_do
 
 IDS = sorted(env_id for env_id, _entry, _default in ENV_IDS.values())
@@ -91,6 +94,42 @@ def test_render_rgb_array(env_id):
     assert frame.dtype == np.uint8 and frame.shape == (64, 64, 3)
     np.testing.assert_array_equal(frame, obs["image"])
     env.close()
+
+
+def test_tabletop_contract_clips_only_where_asked():
+    """Objects seen from above the workspace's top: outside [-1, 1] unclipped (the twin, whose end effector
+    never gets there), at -1 clipped (MuJoCo, whose fingertip overshoots by microns)."""
+    scenario = load_scenario("rldm2025-tabletop")
+    pos = np.array([[*o.position, 0.0] for o in scenario.objects])
+    ee = (0.0, 0.55, 0.33)  # 3 cm above the top
+    for clip in (False, True):
+        contract = TabletopContract(scenario, 64, clip=clip)
+        present, scale = contract.scales(START._replace(held="red_cylinder"), frozenset({"round_box"}))
+        tail = contract.tail(present, START._replace(held="red_cylinder"))
+        p = contract.perception(pos, ee, scale, tail)
+        z = p[2:3 * len(pos):3]
+        assert z.min() == (-1.0 if clip else pytest.approx(-1.1))
+        held, absent = contract.names.index("red_cylinder"), contract.names.index("round_box")
+        assert not p[3 * held:3 * held + 3].any() and not p[3 * absent:3 * absent + 3].any()  # the sentinels
+        np.testing.assert_array_equal(contract.perceptions(pos, np.array([ee, ee]), scale, tail), [p, p])
+    assert not TabletopEnv().contract.clip
+
+
+def test_tabletop_contract_moves_at_most_max_move_inside_the_workspace():
+    contract = TabletopContract(load_scenario("rldm2025-tabletop"), 64, clip=False)
+    a = np.array([2.0, 0.0, 0.0])
+    assert contract.target((0.0, 0.5, 0.1), a, 2.0, 0.05) == pytest.approx((0.05, 0.5, 0.1))
+    assert contract.target((0.39, 0.5, 0.1), a, 2.0, 0.05) == (0.40, 0.5, 0.1)  # the wall
+    floor = contract.low + (0.0, 0.0, 0.004)
+    assert contract.target((0.0, 0.5, 0.001), np.zeros(3), 0.0, 0.05, floor) == (0.0, 0.5, 0.004)
+
+
+def test_scene_without_a_renderer_takes_the_envs_frames():
+    scene = Scene(load_scenario("rldm2025-tabletop"))
+    assert scene.clean_frame is None and scene.camera is None
+    scene.clean_frame = np.full((8, 8, 3), 7, np.uint8)
+    scene.touch([("press", "green_button")])  # no drawing: the env's frame stays
+    assert (scene.frame(0.0, np.random.default_rng(0)) == 7).all()
 
 
 # --- determinism ------------------------------------------------------------------------------------

@@ -72,6 +72,17 @@ def test_same_layout_as_the_twin(env):
     assert obs["image"].shape == twin_obs["image"].shape == (64, 64, 3)
 
 
+def test_perception_stays_in_its_box_when_the_fingertip_overshoots(env):
+    """Physics carries the fingertip microns above the workspace's top (seed 1, 16 random steps): the
+    contract clips, so the perception stays in the observation space."""
+    env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    for _ in range(16):
+        obs = env.step(rng.uniform(-1, 1, 3).astype(np.float32))[0]
+    assert env.contract.clip and env.ee[2] > env.contract.high[2]
+    assert env.observation_space.contains(obs)
+
+
 def test_tabletop_and_mujoco_scenarios_both_run():
     from hgrail.envs import make_env
 

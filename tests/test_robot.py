@@ -117,7 +117,7 @@ def test_scripted_goals_give_the_twins_events_through_ur_rtde(simulator, robot_f
     from hgrail.envs.ur5e_real_v0 import UR5eRealEnv
 
     twin = TabletopEnv("rldm2025-tabletop")
-    real = UR5eRealEnv("rldm2025-tabletop", robot=str(robot_file))
+    real = UR5eRealEnv("rldm2025-tabletop", robot=str(robot_file), render_mode="rgb_array")
     try:
         phase0 = ["green_button", "orange_button", "blue_button", "red_cylinder", "square_box"]
         assert _replay(twin, real, phase0, seed=3) == ["G2", "G1", "G3", "G4", "G5"]
@@ -134,6 +134,8 @@ def test_scripted_goals_give_the_twins_events_through_ur_rtde(simulator, robot_f
         assert real.camera.objects()["orange_button"] is None
         phase1 = ["green_button", "blue_button", "red_cylinder", "round_box"]
         assert _replay(twin, real, phase1, seed=5) == ["G2", "G3", "G4", "G6"]
+        obs = real.step(np.zeros(3, np.float32))[0]
+        np.testing.assert_array_equal(real.render(), obs["image"])  # the camera's frame: no renderer here
     finally:
         real.close()
 

@@ -38,11 +38,14 @@ class TabletopContract:
         Height and width of the camera frame in pixels.
     clip
         Clip the relative positions to [-1, 1]. Needed where physics or sensors give the positions:
-        MuJoCo's fingertip overshoots the top of the workspace by a few tenths of a millimetre (measured:
-        45 of 3232 perceptions of 1500 random steps had a z value below -1, at most -1.00005). The twin
-        does not clip: its end effector stays in the workspace and the schema keeps the objects inside it,
-        so with the default ``z = [0, 0.3]`` its values are within [-1, 1] by construction (the clip would
-        change nothing there and costs time on its hot path). Per env, so that every env keeps its numbers.
+        MuJoCo's fingertip overshoots the top of the workspace (measured on random steps: 45 of 3232
+        perceptions had a z value below -1, down to -1.00005, 16 micrometres; another run reached 1.0068,
+        2 mm). The twin does not clip: its end effector stays in the workspace and the schema keeps the
+        objects inside it, so with a workspace whose heights include the table (``z = [0, 0.3]``, every
+        built-in and generated scenario) its values are within [-1, 1] by construction (measured: at
+        most 1.0 in 3064 random steps) and a clip on its hot path would change nothing. Only a workspace
+        that starts above the table would take it outside: it stays unclipped there, as before, so that
+        every env keeps its numbers. The real cell is the twin's subclass and does not clip either.
     """
 
     def __init__(self, scenario: Scenario, image_size: int, *, clip: bool) -> None:
