@@ -2,10 +2,9 @@
 
 The same scenario files, tabletop contract (:mod:`hgrail.envs.contract`: spaces, action rule, perception
 encoding; clipped here) and ``info`` as the kinematic twin :class:`~hgrail.envs.tabletop_v0.TabletopEnv`;
-the discrete goal semantics (latching buttons,
-preconditions per phase, exclusive goals, phase changes, partial reset) are the twin's own
-:class:`~hgrail.envs.scene.Scene` and :class:`~hgrail.scenarios.world.WorldRules`. What differs is where
-the facts come from: MuJoCo's physics.
+the discrete goal semantics (latching buttons, preconditions per phase, exclusive goals, phase changes,
+partial reset) are the twin's own :class:`~hgrail.envs.scene.Scene` and
+:class:`~hgrail.scenarios.world.WorldRules`. What differs is where the facts come from: MuJoCo's physics.
 
 - A button is pressed when its spring cap went down on its slide joint (read from the joint). When the
   phase's precondition holds it lights (its cap's colour changes) and stays lit until a full reset.
@@ -117,7 +116,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
         self.data = self.mujoco.MjData(self.model)
         self.scene = Scene(self.scenario)  # no renderer: the frames are MuJoCo's
         self._kind = {o.name: o.kind for o in self.scenario.objects}
-        self._boxes = [o for o in self.scenario.objects if o.kind == "box"]
+        self._box_specs = [o for o in self.scenario.objects if o.kind == "box"]
         self._state_size = self.mujoco.mj_stateSize(self.model, self.mujoco.mjtState.mjSTATE_INTEGRATION)
         self._releasing: str | None = None  # the box the gripper opened over, until the cylinder lands
         self._camera = AgentCamera(self.mujoco, self.sm, c.buttons, c.cylinders, image_size)
@@ -163,7 +162,8 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
     def step(self, action: NDArray[np.float32]):
         """Move the fingertips up to ``max_move`` along the action; physics decides what happens."""
         a, norm = check_action(action)
-        self._simulate(self._reachable(np.array(self.contract.target(self.ee, a, norm, self.max_move, self._floor))))
+        target = self.contract.target(self.ee, a, norm, self.max_move, self._floor)
+        self._simulate(self._reachable(np.array(target)))
         before = self.scene.state
         events = self.scene.touch(self._contacts())
         self._clamp_changes(before)
@@ -252,7 +252,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
                 return _OPEN
             radius, height = self._release
             if resting and tip[2] <= height:
-                for box in self._boxes:
+                for box in self._box_specs:
                     if _dist_xy(tip, box.position) <= radius and self.scene.allows(("place", state.held, box.name)):
                         self._releasing = box.name
                         return _OPEN
@@ -291,7 +291,7 @@ class UR5eTabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np
                 out += [("grab", c) for c in self.contract.cylinders if self._touching_pads(c)]
             return out
         if self._releasing is not None:
-            box = next(b for b in self._boxes if b.name == self._releasing)
+            box = next(b for b in self._box_specs if b.name == self._releasing)
             if not self._touching_pads(state.held) and self._in_box(state.held, box):
                 out.append(("place", state.held, box.name))
                 self._releasing = None
