@@ -157,8 +157,9 @@ class Scene:
 
     # --- observation --------------------------------------------------------------------------
     def frame(self, noise: float, rng: np.random.Generator) -> NDArray[np.uint8]:
-        """The camera frame, with Gaussian pixel noise of standard deviation ``noise`` (0-255 scale)."""
-        assert self.clean_frame is not None, "an env without a renderer sets clean_frame before observing"
+        """The camera frame, with Gaussian pixel noise of standard deviation ``noise`` (0-255 scale).
+
+        Without a renderer the env sets :attr:`clean_frame` first."""
         if noise <= 0.0:
             return self.clean_frame.copy()  # a new array each step: users keep the frames they get
         noisy = rng.standard_normal(self.clean_frame.shape, dtype=np.float32)
