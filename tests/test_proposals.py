@@ -141,8 +141,7 @@ def test_negatives_live_in_their_own_ring():
 CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
-              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
-              "subgoal_selector.replay_latest": True, "experts.fresh_negative_gate": True}
+              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -171,7 +170,7 @@ def test_every_5_9_setting_is_tested_alone():
 def test_each_candidate_left_off_is_live_when_switched_on(key):
     assert _get(AgentConfig(), key) != CANDIDATES[key]
     on = apply_overrides(AgentConfig(), {key: CANDIDATES[key]})
-    after_change = ("motivation_selector.renew_on_scene_change", "experts.recent_share", "experts.fresh_negative_gate")
+    after_change = ("motivation_selector.renew_on_scene_change", "experts.recent_share")
     if key in after_change:  # they act after a change of scene: the phase change
         config = ExperimentConfig(epochs=120, eval_every=60, eval_epochs=1, agent=on)
         off = dataclasses.replace(config, agent=AgentConfig())
@@ -232,15 +231,3 @@ def test_recent_share_draws_from_what_came_after_the_change():
     seen.clear()
     u.train(np.random.default_rng(1))
     assert np.concatenate(seen).min() >= 250 and np.concatenate(seen).max() == 299
-
-
-def test_replay_latest_keeps_one_outcome_per_state_and_subgoal():
-    from hgrail.agent.subgoal_selector import SubGoalSelector, SubGoalSelectorConfig
-
-    sel = SubGoalSelector(SubGoalSelectorConfig(replay_latest=True))
-    for _ in range(3):
-        sel.add_goal()
-    sel.remember(2, 0, 1, 1.0, 0b010)
-    sel.remember(2, 0b010, 2, 1.0, 0b110)
-    sel.remember(2, 0, 1, 0.0, 0)  # the world changed: sub-goal 1 no longer succeeds from 0
-    assert sel.memory == [(2, 0b010, 2, 1.0, 0b110), (2, 0, 1, 0.0, 0)]

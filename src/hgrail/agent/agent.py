@@ -127,7 +127,6 @@ class HGrailAgent:
         self.flags = 0
         self._discoveries: list[Discovery] = []
         self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
-        self._reached_since_change: list[set[int]] | None = None  # per goal, starts (fresh_negative_gate)
 
     def candidate_pool(self) -> CandidatePool:
         """A fresh pool of candidate actions for this agent's action space (an evaluation's own)."""
@@ -151,8 +150,7 @@ class HGrailAgent:
         cfg, rngs = self.config, self.rngs
         self.epoch, self._discoveries = epoch, []
         self._observe(env.reset()[0], reset=True)
-        if self.learning and (cfg.motivation_selector.renew_on_scene_change or cfg.experts.recent_share
-                              or cfg.experts.fresh_negative_gate):
+        if self.learning and (cfg.motivation_selector.renew_on_scene_change or cfg.experts.recent_share):
             self._look_at_scene()
         # 1. Motivation Selector: discovery or competence (Rnd-GD: always competence).
         if top is not None:
@@ -301,11 +299,7 @@ class HGrailAgent:
                 if holds(newly, g):
                     self.utilities[g].add_trace(before, labels)
                     self.utilities[g].train(self.rngs.expert)
-                    if self._reached_since_change is not None:
-                        self._reached_since_change[g].add(start)
-        since = self._reached_since_change  # SPEC §5.9 fresh_negative_gate: reached since the change
-        if anti_trace and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal] \
-                and (since is None or start in since[subgoal]):
+        if anti_trace and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:
             # The perception where U_g stopped growing, from a start where g has been reached before.
             self.utilities[subgoal].add_negative(trace[-1])
             self.utilities[subgoal].train(self.rngs.expert)
@@ -335,8 +329,6 @@ class HGrailAgent:
             if self.config.experts.recent_share:
                 for utility in self.utilities:
                     utility.scene_changed()
-            if self.config.experts.fresh_negative_gate:
-                self._reached_since_change = [set() for _ in self.utilities]
         self._scene = self._frame
 
     def preload_goals(self, goals: list[GoalRepresentation]) -> None:
@@ -349,8 +341,6 @@ class HGrailAgent:
         self.competence.add_goal()
         self.goal_selector.add_goal()
         self.subgoal_selector.add_goal()
-        if self._reached_since_change is not None:
-            self._reached_since_change.append(set())
         self.utilities.append(self._skills(goal) if self._skills else
                               UtilityModel(self.n_obs, self.config.experts, self.rngs.init, self.slots))
         self._discoveries.append(Discovery(goal, self.epoch, self.steps))

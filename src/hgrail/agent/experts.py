@@ -66,11 +66,6 @@ class ExpertConfig:
     """Minibatches of 32 per training call (SPEC §5.9: 48, enough to fit each new trace; hgrail-authors: 16)."""
     buffer_size: int = 4000
     """Labelled perceptions kept per goal."""
-    fresh_negative_gate: bool = False
-    """SPEC §5.9 candidate: once the agent has seen the scene change, an anti-trace stores its negative
-    only from a start state the goal has been reached from *since* the change (SPEC §5.7: ever), so
-    failures whose cause is a changed precondition do not teach U_g that the new context is hopeless
-    before the skill was ever tried there."""
     recent_share: float = 0.0
     """SPEC §5.9 candidate: once the agent has seen the scene change (the frame at a full reset differs
     from the last one's), this share of each training minibatch is drawn from the perceptions stored

@@ -48,11 +48,6 @@ class SubGoalSelectorConfig:
     """SPEC §5.9: counted sub-goal transitions replayed (Dyna-style) after each trial; 0: none."""
     replay_memory: int = 500
     """Most recent counted transitions kept for replay."""
-    replay_latest: bool = False
-    """SPEC §5.9 candidate: the replay memory keeps only the latest outcome of each (state, sub-goal), as
-    Dyna-Q's model does (Sutton & Barto 2018, §8.2), so after a change the transitions the world no
-    longer allows stop being replayed once tried again (off: the last ``replay_memory`` transitions)."""
-
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
@@ -142,10 +137,7 @@ class SubGoalSelector:
             self.remember(top, state, subgoal, attempt, next_state)
 
     def remember(self, top: int, state: int, subgoal: int, attempt: float, next_state: int) -> None:
-        """Keep a counted transition for replay (the oldest goes beyond ``replay_memory``); with
-        ``replay_latest`` it replaces the earlier outcome of the same (state, sub-goal)."""
-        if self.config.replay_latest:
-            self.memory = [m for m in self.memory if m[1] != state or m[2] != subgoal]
+        """Keep a counted transition for replay (the oldest goes beyond ``replay_memory``)."""
         self.memory.append((top, state, subgoal, attempt, next_state))
         del self.memory[: max(0, len(self.memory) - self.config.replay_memory)]
 
