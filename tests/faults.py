@@ -10,7 +10,7 @@ from pathlib import Path
 from hgrail.config import ExperimentConfig
 from hgrail.experiment.checkpoint import save_checkpoint
 from hgrail.experiment.driver import Run
-from hgrail.experiment.reproduce import execute
+from hgrail.experiment.worker import execute
 
 KILL_AT_EPOCH = 10
 

@@ -13,10 +13,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .config import ConfigError, ExperimentConfig, apply_overrides, system_config
+from .config import ConfigError, ExperimentConfig, apply_overrides
 from .robot.link import SafetyStop
 from .robot.robot_file import RobotFileError
 from .scenarios import Scenario, ScenarioError, builtin_names, load_scenario
+from .scenarios.describe import describe
 
 __all__ = ["main"]
 
@@ -246,32 +247,20 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
-def describe(scenario: Scenario) -> str:
-    """Goals and, per phase, each goal's precondition: the dependency graph as text."""
-    lines = [f"{scenario.name} (env {scenario.env}, {scenario.epochs} epochs)", "goals:"]
-    lines += [f"  {g.name:<4} {g.description:<32} [{' '.join(g.event)}]" for g in scenario.goals]
-    bounds = [p.start_epoch for p in scenario.phases] + [scenario.epochs]
-    for k, phase in enumerate(scenario.phases):
-        lines.append(f"phase {k}: epochs {bounds[k]}-{bounds[k + 1] - 1}"
-                     + (f", absent: {', '.join(sorted(phase.absent))}" if phase.absent else ""))
-        for goal in scenario.goals:
-            if not scenario.goal_present(goal, k):
-                lines.append(f"  {goal.name:<4} absent")
-            else:
-                lines.append(f"  {goal.name:<4} <- {phase.requires_text.get(goal.name, 'true')}")
-        for group in phase.exclusive:
-            lines.append(f"  exclusive: {' / '.join(sorted(group))}")
-    return "\n".join(lines)
-
 
 # --- run --------------------------------------------------------------------------------------
+def _positive_epochs(epochs: int | None) -> None:
+    if epochs is not None and epochs <= 0:
+        raise UsageError(f"--epochs must be positive, got {epochs}")
+
+
 def experiment_config(args: argparse.Namespace) -> ExperimentConfig:
     """The resolved configuration of ``hgrail run`` (system preset, then ``--set`` overrides)."""
-    if args.epochs is not None and args.epochs <= 0:
-        raise UsageError(f"--epochs must be positive, got {args.epochs}")
+    from .experiment.reproduce import Plan
+
+    _positive_epochs(args.epochs)
     load_scenario(args.scenario)  # validate early, with the scenario's own message
-    config = ExperimentConfig(scenario=args.scenario, system=args.system, seed=args.seed,
-                              epochs=args.epochs or 0, agent=system_config(args.system))
+    config = Plan(args.scenario, (args.system,), (args.seed,), args.epochs or 0).configs()[0]
     return apply_overrides(config, dict(_overrides(args.set)))
 
 
@@ -291,6 +280,7 @@ def _run(args: argparse.Namespace) -> int:
     from .experiment.live import LIVE_FILE, LiveLog
     from .experiment.storage import make_writable_folder, write_run
     from .experiment.tensorboard import TensorBoardLog, require_tensorboard
+    from .report.run_summary import summary
 
     config = experiment_config(args)
     out: Path = args.out
@@ -307,8 +297,7 @@ def _run(args: argparse.Namespace) -> int:
         make_writable_folder(out)
     except OSError as err:
         raise UsageError(f"cannot write the run folder {out} ({err.strerror}); choose another --out") from None
-    _note_schedule(load_scenario(config.scenario), config.epochs)
-
+    _note_schedule(run.scenario, config.epochs)
     live = sys.stderr.isatty()  # a live line on a terminal, a plain log line every 100 epochs otherwise
 
     def progress(p: dict) -> None:
@@ -322,40 +311,13 @@ def _run(args: argparse.Namespace) -> int:
     result = run_to_end(run, progress, observers)
     if live and not args.quiet:
         print(file=sys.stderr)
-    write_run(out, config, result, load_scenario(config.scenario).text)
+    write_run(out, config, result, run.scenario.text)
     print(summary(config, result))
     print(f"run folder: {out}/")
     return 0
 
 
-def summary(config: ExperimentConfig, result) -> str:
-    """A finished run in a few lines: per ground-truth goal, its discovery epoch and its test score at
-    the last evaluation of each phase; then the mean competence over the discoverable goals."""
-    found: dict[str, int] = {}
-    for e in result.events:
-        if e["kind"] == "discovery" and e["ground_truth"]:
-            found.setdefault(e["ground_truth"], e["epoch"])
-    last_of_phase: dict[int, int] = {}
-    for r in result.evaluation:
-        last_of_phase[r["phase"]] = max(last_of_phase.get(r["phase"], -1), r["epoch"])
-    score = {(r["epoch"], r["goal"]): r["score"] for r in result.evaluation}
-    goals = sorted({r["goal"] for r in result.evaluation})
-    width = max([4, *map(len, goals)]) + 1  # goal names of generated or user scenarios can be long
-    header = f"{'goal':<{width}} {'discovered':<10}" + "".join(f" score@{ep:<5}" for ep in last_of_phase.values())
-    lines = [f"{config.system} on {config.scenario}, seed {config.seed}: {len(result.epochs)} epochs, "
-             f"{result.env_steps:,} training + {result.eval_steps:,} test steps in {result.wall_time:.1f} s",
-             header]
-    for g in goals:
-        cells = "".join(f" {score[(ep, g)]:<11.1f}" if (ep, g) in score else f" {'absent':<11}"
-                        for ep in last_of_phase.values())
-        lines.append(f"{g:<{width}} {str(found.get(g, 'never')):<10}{cells}")
-    means = [sum(v) / len(v) for ep in last_of_phase.values()
-             if (v := [r["score"] for r in result.evaluation if r["epoch"] == ep])]
-    lines.append(f"{'mean':<{width}} " + " " * 10 + "".join(f" {m:<11.2f}" for m in means))
-    return "\n".join(lines)
-
-
-# --- reproduce, resume, report ------------------------------------------------------------------
+# --- reproduce, resume, sweep, compare-reference, report ------------------------------------------
 def _parse_seeds(text: str) -> tuple[int, ...]:
     try:
         if "-" in text:
@@ -373,18 +335,15 @@ def _parse_seeds(text: str) -> tuple[int, ...]:
     return seeds
 
 
-def _plan(args: argparse.Namespace):
+def _plan(scenario: str, systems: str, seeds: tuple[int, ...], epochs: int | None, items: list[str]):
+    """The plan of ``reproduce`` or ``compare-reference``, checked before anything is written."""
     from .experiment.reproduce import Plan
 
-    seeds, epochs = _parse_seeds(args.seeds), args.epochs
-    if args.quick:
-        seeds, epochs = seeds[:3], epochs or 300
-    if epochs is not None and epochs <= 0:
-        raise UsageError(f"--epochs must be positive, got {epochs}")
-    load_scenario(args.scenario)  # the scenario's own message first
-    systems = tuple(s.strip() for s in args.systems.split(",") if s.strip())
-    plan = Plan(args.scenario, systems, seeds, epochs or 0, _overrides(args.set))
-    plan.configs()  # validates systems and overrides before anything is written
+    _positive_epochs(epochs)
+    load_scenario(scenario)  # the scenario's own message first
+    plan = Plan(scenario, tuple(s.strip() for s in systems.split(",") if s.strip()), seeds, epochs or 0,
+                _overrides(items))
+    plan.configs()  # validates systems and overrides
     return plan
 
 
@@ -402,8 +361,7 @@ def _note_schedule(scenario: Scenario, epochs: int) -> None:
 
 
 def _backend(args: argparse.Namespace):
-    from .experiment.backends import make_backend
-    from .experiment.reproduce import default_jobs
+    from .experiment.backends import default_jobs, make_backend
 
     if args.checkpoint_every <= 0 or (args.jobs is not None and args.jobs <= 0):
         raise UsageError("--checkpoint-every and --jobs must be positive")
@@ -416,50 +374,64 @@ def _backend(args: argparse.Namespace):
                         getattr(args, "address", None), tensorboard)
 
 
-def _where(args: argparse.Namespace, backend) -> str:
-    if getattr(args, "backend", "local") == "ray":
-        return f"on Ray ({args.address or 'a local cluster'})"
-    return f"{backend.jobs} workers"
-
-
 def _execute(args: argparse.Namespace, plan, report: bool) -> int:
-    from .experiment.reproduce import prepare_folder, run_plan
+    from .experiment.reproduce import prepare_folder
 
     backend = _backend(args)
     prepare_folder(args.out, plan)
     _note_schedule(load_scenario(plan.scenario), plan.epochs)
-    n = len(plan.systems) * len(plan.seeds)
-    print(f"{n} runs ({', '.join(plan.systems)} x {len(plan.seeds)} seeds) on {plan.scenario}, "
-          f"{_where(args, backend)}; interrupt with Ctrl-C and resume with: hgrail resume {args.out}", file=sys.stderr)
-    _counts(run_plan(args.out, plan, backend, args.checkpoint_every).values())
-    if report:
-        return _report(argparse.Namespace(out=args.out))
-    return 0
+    what = f"{len(plan.systems) * len(plan.seeds)} runs ({', '.join(plan.systems)} x {len(plan.seeds)} seeds) " \
+           f"on {plan.scenario}"
+    return _run_tasks(args, backend, plan.tasks(args.out), None, what, report)
 
 
-def _counts(status) -> None:
-    status = list(status)
+def _run_cells(args: argparse.Namespace, backend, cells, report: bool) -> int:
+    from .experiment.sweep import sweep_tasks
+
+    tasks, labels = sweep_tasks(args.out, cells)
+    return _run_tasks(args, backend, tasks, labels, f"{len(tasks)} runs in {len(cells)} cells", report)
+
+
+def _run_tasks(args: argparse.Namespace, backend, tasks: list, labels: list[str] | None, what: str,
+               report: bool) -> int:
+    """Run ``tasks`` on ``backend``, say how many ran, then write the report (if ``report``)."""
+    from .experiment.reproduce import run_tasks
+
+    where = f"on Ray ({args.address or 'a local cluster'})" if getattr(args, "backend", "local") == "ray" \
+        else f"{backend.jobs} workers"
+    print(f"{what}, {where}; interrupt with Ctrl-C and resume with: hgrail resume {args.out}", file=sys.stderr)
+    status = run_tasks(tasks, backend, args.checkpoint_every, labels)
     counts = {k: status.count(k) for k in ("ran", "resumed", "skipped")}
     print(f"runs: {counts['ran']} ran, {counts['resumed']} resumed, {counts['skipped']} already finished",
           file=sys.stderr)
+    return _report(args) if report else 0
+
+
+def _on_robot(args: argparse.Namespace, tasks: list) -> int:
+    """``reproduce`` or ``sweep`` with ``--robot``: the runs one by one on the cell, then the report."""
+    from .robot.commands import run_on_robot
+
+    run_on_robot(tasks[0][0], args.out, args.robot, tasks)
+    return 0 if args.no_report else _report(args)
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    plan = _plan(args)
+    seeds, epochs = _parse_seeds(args.seeds), args.epochs
+    if args.quick:
+        seeds, epochs = seeds[:3], epochs or 300
+    plan = _plan(args.scenario, args.systems, seeds, epochs, args.set)
     if args.robot is not None:
-        from .experiment.reproduce import prepare_folder, run_folder
-        from .robot.commands import run_on_robot
+        from .experiment.reproduce import prepare_folder
 
         prepare_folder(args.out, plan)
-        configs = plan.configs()
-        run_on_robot(configs[0], args.out, args.robot, [(c, run_folder(args.out, c)) for c in configs])
-        return _report(argparse.Namespace(out=args.out)) if not args.no_report else 0
+        return _on_robot(args, plan.tasks(args.out))
     return _execute(args, plan, not args.no_report)
 
 
 def _resume(args: argparse.Namespace) -> int:
+    from .experiment.layout import SWEEP_FILE
     from .experiment.reproduce import load_plan
-    from .experiment.sweep import SWEEP_FILE, load_cells
+    from .experiment.sweep import load_cells
     from .robot.commands import ROBOT_FILE, resume_on_robot
 
     if (args.out / ROBOT_FILE).exists():
@@ -470,43 +442,18 @@ def _resume(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from .experiment.sweep import load_sweep, prepare_sweep
+    from .experiment.sweep import load_sweep, prepare_sweep, sweep_tasks
 
     sweep = load_sweep(args.file)
     backend = _backend(args)  # bad options fail before any folder is written
     cells = prepare_sweep(args.out, sweep)
     if args.robot is not None:
-        from .experiment.sweep import sweep_tasks
-        from .robot.commands import run_on_robot
-
-        tasks, _ = sweep_tasks(args.out, cells)
-        run_on_robot(tasks[0][0], args.out, args.robot, tasks)
-        return _report(argparse.Namespace(out=args.out)) if not args.no_report else 0
+        return _on_robot(args, sweep_tasks(args.out, cells)[0])
     return _run_cells(args, backend, cells, report=not args.no_report)
 
 
-def _run_cells(args: argparse.Namespace, backend, cells, report: bool) -> int:
-    from .experiment.reproduce import run_tasks
-    from .experiment.sweep import sweep_tasks
-
-    tasks, labels = sweep_tasks(args.out, cells)
-    print(f"{len(tasks)} runs in {len(cells)} cells, {_where(args, backend)}; interrupt with Ctrl-C and resume "
-          f"with: hgrail resume {args.out}", file=sys.stderr)
-    _counts(run_tasks(tasks, backend, args.checkpoint_every, labels))
-    if report:
-        return _report(argparse.Namespace(out=args.out))
-    return 0
-
-
 def _compare_reference(args: argparse.Namespace) -> int:
-    from .experiment.reproduce import Plan
-
-    seeds = _parse_seeds(args.seeds)
-    if args.epochs is not None and args.epochs <= 0:
-        raise UsageError(f"--epochs must be positive, got {args.epochs}")
-    systems = tuple(s.strip() for s in args.systems.split(",") if s.strip())
-    plan = Plan("icdl2022-reach", systems, seeds, args.epochs or 0, ())
-    plan.configs()
+    plan = _plan("icdl2022-reach", args.systems, _parse_seeds(args.seeds), args.epochs, [])
     _execute(args, plan, report=False)
     try:
         from .report.compare import compare
@@ -523,7 +470,7 @@ def _report(args: argparse.Namespace) -> int:
     except ImportError as err:
         raise UsageError(f"the report needs matplotlib and scipy ({err.name} missing); "
                          "install the extra: pip install 'hgrail[report]'") from None
-    from .experiment.sweep import SWEEP_FILE
+    from .experiment.layout import SWEEP_FILE
     from .report.sweep import build_sweep_report
 
     try:

@@ -7,17 +7,26 @@ So it works from another terminal while ``hgrail run``, ``reproduce`` or ``sweep
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .experiment.live import LIVE_FILE, LiveRun, read_live
-from .experiment.reproduce import PLAN_FILE, ExperimentError, load_plan, run_folder
-from .experiment.sweep import SWEEP_FILE, load_cells, sweep_tasks
+from .experiment.layout import (
+    CONFIG_FILE,
+    LIVE_FILE,
+    PLAN_FILE,
+    SWEEP_FILE,
+    ExperimentError,
+    has_ended,
+    read_config,
+    run_name,
+    run_scenario,
+)
+from .experiment.live import LiveRun, read_live
+from .experiment.reproduce import load_plan
+from .experiment.sweep import load_cells, sweep_tasks
 from .scenarios import load_scenario
-from .scenarios.schema import parse_scenario
 
 __all__ = ["RunView", "find_runs", "view", "snapshot", "sparkline", "watch"]
 
@@ -45,8 +54,8 @@ def find_runs(folder: Path) -> list[tuple[str, Path, int]]:
     if (folder / SWEEP_FILE).exists():
         tasks, _ = sweep_tasks(folder, load_cells(folder))
     elif (folder / PLAN_FILE).exists():
-        tasks = [(c, run_folder(folder, c)) for c in load_plan(folder).configs()]
-    elif (folder / LIVE_FILE).exists() or (folder / "config.json").exists():
+        tasks = load_plan(folder).tasks(folder)
+    elif (folder / LIVE_FILE).exists() or (folder / CONFIG_FILE).exists():
         return [(folder.name, folder, _live_or_config_epochs(folder))]
     else:
         raise ExperimentError(f"{folder}: not a run, experiment or sweep folder (no {LIVE_FILE}, "
@@ -56,7 +65,7 @@ def find_runs(folder: Path) -> list[tuple[str, Path, int]]:
     for config, run_dir in tasks:
         key = (config.scenario, config.epochs)
         total = totals.setdefault(key, config.epochs or load_scenario(config.scenario).epochs)
-        out.append((str(run_dir.relative_to(folder)).replace("runs/", "", 1), run_dir, total))
+        out.append((run_name(folder, run_dir), run_dir, total))
     return out
 
 
@@ -65,17 +74,15 @@ def _live_or_config_epochs(folder: Path) -> int:
     if (folder / LIVE_FILE).exists() and read_live(folder / LIVE_FILE).start.get("epochs"):
         return int(read_live(folder / LIVE_FILE).start["epochs"])
     try:
-        config = json.loads((folder / "config.json").read_text())
-        copy = folder / "scenario.toml"
-        scenario = parse_scenario(copy.read_text(), str(copy)) if copy.exists() else load_scenario(config["scenario"])
-        return int(config["epochs"]) or scenario.epochs
+        config = read_config(folder)
+        return int(config["epochs"]) or run_scenario(folder, config["scenario"]).epochs
     except (OSError, ValueError, KeyError, TypeError):
-        raise ExperimentError(f"{folder / 'config.json'}: missing or unreadable; is {folder} a run folder?") from None
+        raise ExperimentError(f"{folder / CONFIG_FILE}: missing or unreadable; is {folder} a run folder?") from None
 
 
 def view(label: str, folder: Path, total: int, now: float) -> RunView:
     """The state of one run folder, from its live file and its meta.json."""
-    finished = (folder / "meta.json").exists()
+    finished = has_ended(folder)
     live = read_live(folder / LIVE_FILE) if (folder / LIVE_FILE).exists() else LiveRun()
     n_goals = len(live.start.get("goals", []))
     if not live.epochs:

@@ -1,6 +1,6 @@
 """Where runs execute: worker processes on this machine (``local``) or a Ray cluster (``ray``).
 
-A backend only schedules. Every task is :func:`~hgrail.experiment.reproduce.execute`, which starts a run
+A backend only schedules. Every task is :func:`~hgrail.experiment.worker.execute`, which starts a run
 or continues it from its checkpoint, so a run's files depend neither on the backend nor on the number of
 workers, nor on whether a lost worker was retried: a retried run simply resumes from its last checkpoint.
 """
@@ -19,9 +19,10 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from ..config import ExperimentConfig
-from .reproduce import ExperimentError, execute, execute_with_tensorboard
+from .layout import ExperimentError
+from .worker import execute, execute_with_tensorboard
 
-__all__ = ["Task", "Backend", "LocalBackend", "RayBackend", "make_backend", "BACKENDS"]
+__all__ = ["Task", "Backend", "LocalBackend", "RayBackend", "make_backend", "default_jobs", "BACKENDS"]
 
 Task = tuple[ExperimentConfig, Path]  #: a run's config and its folder
 OnProgress = Callable[[int, dict[str, Any]], None]  #: (task index, Run.progress())
@@ -235,3 +236,8 @@ def make_backend(name: str, jobs: int, address: str | None = None, tensorboard: 
     if name == "ray":
         return RayBackend(jobs, address, task=task)
     raise ExperimentError(f"unknown backend {name!r}; use one of {', '.join(BACKENDS)}")
+
+
+def default_jobs() -> int:
+    """One worker per usable core."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)

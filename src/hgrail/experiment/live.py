@@ -29,10 +29,9 @@ from pathlib import Path
 from typing import Any
 
 from .driver import Run
+from .layout import LIVE_FILE
 
 __all__ = ["LIVE_FILE", "RunRecords", "LiveLog", "LiveRun", "read_live"]
-
-LIVE_FILE = "live.jsonl"
 
 
 class RunRecords:

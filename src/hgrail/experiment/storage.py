@@ -18,8 +18,9 @@ import pyarrow.parquet as pq
 
 from ..config import ExperimentConfig
 from .driver import RunResult
+from .layout import CONFIG_FILE, META_FILE, SCENARIO_COPY, table_file
 
-__all__ = ["write_run", "atomic_write", "make_writable_folder", "TABLES"]
+__all__ = ["write_run", "config_text", "atomic_write", "make_writable_folder", "TABLES"]
 
 TABLES = {
     "epochs": ["epoch", "phase", "motivation", "goal", "start_state", "trials", "success", "steps", "discovered",
@@ -52,16 +53,21 @@ def write_table(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> N
     atomic_write(path, lambda p: pq.write_table(table, p, compression="zstd"))
 
 
+def config_text(config: ExperimentConfig) -> str:
+    """The text of a run folder's config.json."""
+    return config.to_json() + "\n"
+
+
 def write_run(out: Path, config: ExperimentConfig, result: RunResult, scenario_text: str = "") -> None:
     """Write the run folder ``out`` (created if needed); ``meta.json`` last, as the mark of a finished run."""
     from .. import __version__
 
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write(out / "config.json", lambda p: p.write_text(config.to_json() + "\n"))
+    atomic_write(out / CONFIG_FILE, lambda p: p.write_text(config_text(config)))
     if scenario_text:  # the report then needs nothing outside the run folder
-        atomic_write(out / "scenario.toml", lambda p: p.write_text(scenario_text))
+        atomic_write(out / SCENARIO_COPY, lambda p: p.write_text(scenario_text))
     for name, columns in TABLES.items():
-        write_table(out / f"{name}.parquet", getattr(result, name), columns)
+        write_table(table_file(out, name), getattr(result, name), columns)
     meta = {
         "hgrail": __version__, "python": sys.version.split()[0], "numpy": np.__version__,
         "pyarrow": pa.__version__, "platform": platform.platform(), "seed": config.seed,
@@ -69,4 +75,4 @@ def write_run(out: Path, config: ExperimentConfig, result: RunResult, scenario_t
         "eval_steps": result.eval_steps,
         "goal_map": {str(k): v for k, v in sorted(result.goal_map.items())},
     }
-    atomic_write(out / "meta.json", lambda p: p.write_text(json.dumps(meta, indent=2) + "\n"))
+    atomic_write(out / META_FILE, lambda p: p.write_text(json.dumps(meta, indent=2) + "\n"))

@@ -23,11 +23,10 @@ from typing import Any
 from .. import __version__
 from ..config import ConfigError
 from ..scenarios import ScenarioError, builtin_names, load_scenario
-from .reproduce import ExperimentError, Plan, claim_folder, prepare_folder, run_folder
+from .layout import SWEEP_FILE, ExperimentError
+from .reproduce import Plan, claim_folder, prepare_folder
 
-__all__ = ["Sweep", "Cell", "SweepError", "load_sweep", "parse_sweep", "prepare_sweep", "SWEEP_FILE"]
-
-SWEEP_FILE = "sweep.json"
+__all__ = ["Sweep", "Cell", "SweepError", "load_sweep", "parse_sweep", "prepare_sweep", "sweep_tasks", "load_cells"]
 _KEYS = {"scenarios", "systems", "seeds", "epochs", "set", "grid"}
 _OWN_KEYS = {"scenario", "system", "seed", "epochs"}  # a run's identity: set by the top-level keys only
 MAX_RUNS = 100_000
@@ -266,7 +265,7 @@ def sweep_tasks(out: Path, cells: list[Cell]) -> tuple[list, list[str]]:
     tasks, labels = [], []
     for cell in cells:
         point = point_label(cell.params, ",")
-        for config in cell.plan.configs():
-            tasks.append((config, run_folder(out / cell.name, config)))
-            labels.append(f"{point} {config.system} seed {config.seed}".strip())
+        cell_tasks = cell.plan.tasks(out / cell.name)
+        tasks += cell_tasks
+        labels += [f"{point} {c.system} seed {c.seed}".strip() for c, _ in cell_tasks]
     return tasks, labels

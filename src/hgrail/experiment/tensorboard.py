@@ -21,6 +21,7 @@ from collections import deque
 from pathlib import Path
 
 from .driver import Run
+from .layout import ExperimentError
 from .live import RunRecords
 
 __all__ = ["TENSORBOARD_DIR", "TensorBoardLog", "require_tensorboard"]
@@ -31,8 +32,6 @@ SHARE_WINDOW = 50  #: epochs, as in the progress line
 
 def require_tensorboard():
     """tensorboardX's ``SummaryWriter``, or a one-line error naming the extra to install."""
-    from .reproduce import ExperimentError
-
     try:
         from tensorboardX import SummaryWriter
     except ImportError:

@@ -9,8 +9,9 @@ from typing import Any
 
 import pyarrow.parquet as pq
 
-from ..scenarios import Scenario, load_scenario
-from ..scenarios.schema import parse_scenario
+from ..experiment.layout import META_FILE, has_ended, read_config, run_folders, run_name, run_scenario, table_file
+from ..experiment.storage import TABLES
+from ..scenarios import Scenario
 
 __all__ = ["RunData", "Experiment", "load_experiment"]
 
@@ -47,27 +48,19 @@ def _read(path: Path) -> list[dict[str, Any]]:
 
 
 def load_experiment(folder: Path) -> Experiment:
-    """Load the finished runs under ``folder/runs`` (a run is finished once its meta.json exists)."""
-    runs_dir = folder / "runs"
-    if not runs_dir.is_dir():
-        raise FileNotFoundError(f"{folder}: no runs/ folder; is this an hgrail experiment folder?")
+    """Load the finished runs of experiment folder ``folder`` (a run is finished once its meta.json exists)."""
     experiment: Experiment | None = None
-    for system_dir in sorted(p for p in runs_dir.iterdir() if p.is_dir()):
-        for run_dir in sorted(system_dir.glob("seed_*"), key=lambda p: int(p.name.split("_")[1])):
-            if not (run_dir / "meta.json").exists():
-                if experiment is not None:
-                    experiment.unfinished.append(f"{system_dir.name}/{run_dir.name}")
-                continue
-            config = json.loads((run_dir / "config.json").read_text())
-            if experiment is None:  # the run folder's own copy of the scenario, when it has one
-                copy = run_dir / "scenario.toml"
-                scenario = (parse_scenario(copy.read_text(), str(copy)) if copy.exists()
-                            else load_scenario(config["scenario"]))
-                experiment = Experiment(folder, scenario)
-            data = RunData(system_dir.name, config["seed"], config, json.loads((run_dir / "meta.json").read_text()),
-                           _read(run_dir / "epochs.parquet"), _read(run_dir / "events.parquet"),
-                           _read(run_dir / "evaluation.parquet"))
-            experiment.runs.setdefault(system_dir.name, []).append(data)
+    for system, run_dir in run_folders(folder):
+        if not has_ended(run_dir):
+            if experiment is not None:
+                experiment.unfinished.append(run_name(folder, run_dir))
+            continue
+        config = read_config(run_dir)
+        if experiment is None:
+            experiment = Experiment(folder, run_scenario(run_dir, config["scenario"]))
+        data = RunData(system, config["seed"], config, json.loads((run_dir / META_FILE).read_text()),
+                       **{table: _read(table_file(run_dir, table)) for table in TABLES})
+        experiment.runs.setdefault(system, []).append(data)
     if experiment is None:
         raise FileNotFoundError(f"{folder}: no finished run yet; run `hgrail reproduce` or `hgrail resume` first")
     order = {"hgrail": 0, "s-gd": 1, "rnd-gd": 2}

@@ -103,27 +103,25 @@ def run_on_robot(config: ExperimentConfig, out: Path, robot_path: Path, tasks: l
 
 def resume_on_robot(out: Path) -> int:
     """``hgrail resume DIR`` for a folder of runs on a cell."""
-    from ..experiment.reproduce import ExperimentError, Plan, load_plan, run_folder
-    from ..experiment.sweep import SWEEP_FILE, load_cells, sweep_tasks
+    from ..experiment.layout import SWEEP_FILE, ExperimentError
+    from ..experiment.reproduce import Plan, load_plan
+    from ..experiment.sweep import load_cells, sweep_tasks
 
     try:
         record = json.loads((out / ROBOT_FILE).read_text())
     except (OSError, ValueError):
         raise ExperimentError(f"{out / ROBOT_FILE}: unreadable; is {out} an hgrail robot run?") from None
     if record["kind"] == "run":
-        raw = {k: v for k, v in record["plan"].items() if k != "hgrail"}
-        plan = Plan(raw["scenario"], tuple(raw["systems"]), tuple(raw["seeds"]), raw["epochs"],
-                    tuple(tuple(kv) for kv in raw["overrides"]))
-        tasks = [(plan.configs()[0], out)]
+        tasks = [(Plan.from_json(record["plan"]).configs()[0], out)]
     elif (out / SWEEP_FILE).exists():
         tasks = sweep_tasks(out, load_cells(out))[0]
     else:
-        tasks = [(c, run_folder(out, c)) for c in load_plan(out).configs()]
+        tasks = load_plan(out).tasks(out)
     return _execute_all(out, record["robot"], tasks)
 
 
 def _execute_all(out: Path, robot: str, tasks: list) -> int:
-    from ..experiment.reproduce import execute
+    from ..experiment.worker import execute
 
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
