@@ -380,9 +380,8 @@ def _execute(args: argparse.Namespace, plan, report: bool) -> int:
     backend = _backend(args)
     prepare_folder(args.out, plan)
     _note_schedule(load_scenario(plan.scenario), plan.epochs)
-    what = f"{len(plan.systems) * len(plan.seeds)} runs ({', '.join(plan.systems)} x {len(plan.seeds)} seeds) " \
-           f"on {plan.scenario}"
-    return _run_tasks(args, backend, plan.tasks(args.out), None, what, report)
+    runs = f"{len(plan.systems) * len(plan.seeds)} runs ({', '.join(plan.systems)} x {len(plan.seeds)} seeds)"
+    return _run_tasks(args, backend, plan.tasks(args.out), None, f"{runs} on {plan.scenario}", report)
 
 
 def _run_cells(args: argparse.Namespace, backend, cells, report: bool) -> int:
@@ -397,8 +396,9 @@ def _run_tasks(args: argparse.Namespace, backend, tasks: list, labels: list[str]
     """Run ``tasks`` on ``backend``, say how many ran, then write the report (if ``report``)."""
     from .experiment.reproduce import run_tasks
 
-    where = f"on Ray ({args.address or 'a local cluster'})" if getattr(args, "backend", "local") == "ray" \
-        else f"{backend.jobs} workers"
+    where = f"{backend.jobs} workers"
+    if getattr(args, "backend", "local") == "ray":
+        where = f"on Ray ({args.address or 'a local cluster'})"
     print(f"{what}, {where}; interrupt with Ctrl-C and resume with: hgrail resume {args.out}", file=sys.stderr)
     status = run_tasks(tasks, backend, args.checkpoint_every, labels)
     counts = {k: status.count(k) for k in ("ran", "resumed", "skipped")}
