@@ -1,7 +1,8 @@
 """Where everything lives in an experiment folder (SPEC §7): the only module that knows the names.
 
     DIR/experiment.json                    the plan of ``hgrail reproduce`` (checked on every re-run)
-    DIR/sweep.json                         the plan of a sweep, whose cells are experiment folders
+    DIR/sweep.json                         the plan of a sweep; its cells DIR/<scenario>/<grid point>/
+                                           (named by :mod:`~hgrail.experiment.sweep`) are experiment folders
     DIR/runs/<system>/seed_<k>/            one run folder each:
         config.json  scenario.toml  epochs.parquet  events.parquet  evaluation.parquet
         meta.json                          written last: the mark of a finished run
@@ -9,8 +10,8 @@
         checkpoint.pkl                     while the run is unfinished
     DIR/report/                            written by ``hgrail report``
 
-A lone ``hgrail run`` folder is one run folder. Reading and writing stay with their modules
-(:mod:`~hgrail.experiment.storage`, :mod:`~hgrail.report.load`); this one only names the places.
+A lone ``hgrail run`` folder is one run folder. Writing stays with :mod:`~hgrail.experiment.storage`; the
+reads that several modules share (which runs there are, a run's config and scenario) are here.
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ from ..scenarios import Scenario, load_scenario
 from ..scenarios.schema import parse_scenario
 
 __all__ = ["ExperimentError", "PLAN_FILE", "SWEEP_FILE", "RUNS", "CONFIG_FILE", "META_FILE", "SCENARIO_COPY",
-           "CHECKPOINT_FILE", "LIVE_FILE", "run_folder", "run_name", "run_folders", "table_file", "has_ended",
-           "read_config", "run_scenario"]
+           "CHECKPOINT_FILE", "LIVE_FILE", "REPORT_DIR", "run_folder", "run_name", "run_folders", "table_file",
+           "has_ended", "read_config", "run_scenario"]
 
 PLAN_FILE = "experiment.json"
 SWEEP_FILE = "sweep.json"
@@ -35,6 +36,7 @@ META_FILE = "meta.json"
 SCENARIO_COPY = "scenario.toml"
 CHECKPOINT_FILE = "checkpoint.pkl"
 LIVE_FILE = "live.jsonl"
+REPORT_DIR = "report"
 
 
 class ExperimentError(RuntimeError):

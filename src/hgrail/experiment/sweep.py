@@ -23,7 +23,7 @@ from typing import Any
 from .. import __version__
 from ..config import ConfigError
 from ..scenarios import ScenarioError, builtin_names, load_scenario
-from .layout import SWEEP_FILE, ExperimentError
+from .layout import REPORT_DIR, SWEEP_FILE, ExperimentError
 from .reproduce import Plan, claim_folder, prepare_folder
 
 __all__ = ["Sweep", "Cell", "SweepError", "load_sweep", "parse_sweep", "prepare_sweep", "sweep_tasks", "load_cells"]
@@ -83,9 +83,9 @@ def point_label(params: tuple[tuple[str, str], ...] | dict, sep: str = ", ") -> 
 
 
 def _safe(name: str) -> str:
-    """One visible folder name: no separators, no leading dot (so never ``..``), never ``report``."""
+    """One visible folder name: no separators, no leading dot (so never ``..``), never the report's."""
     name = re.sub(r"[^A-Za-z0-9_.,=+-]", "_", name)
-    return f"_{name}" if name in ("", "report") or name.startswith(".") else name
+    return f"_{name}" if name in ("", REPORT_DIR) or name.startswith(".") else name
 
 
 def _value(v: Any) -> str:

@@ -12,6 +12,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..experiment.layout import REPORT_DIR
 from ..experiment.storage import atomic_write
 from .analysis import analyse, curves
 from .figures import (
@@ -160,7 +161,7 @@ def build_report(folder: Path) -> Path:
     """Write ``folder/report/``; return its path."""
     experiment = load_experiment(folder)
     summary = analyse(experiment)
-    out = folder / "report"
+    out = folder / REPORT_DIR
     out.mkdir(exist_ok=True)
     goals = summary["goals"]
     per_goal = {system: curves(runs, goals).per_goal for system, runs in experiment.runs.items()}

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..experiment.layout import REPORT_DIR
 from ..experiment.sweep import Cell, load_cells, point_label
 from .build import _table, build_report, write_report
 from .figures import plt
@@ -59,11 +60,11 @@ def _cell_summaries(folder: Path, cells: list[Cell]) -> tuple[list[dict], list[s
     done, missing = [], []
     for cell in cells:
         try:
-            build_report(folder / cell.name)
+            report = build_report(folder / cell.name)
         except FileNotFoundError:  # no finished run in this cell yet
             missing.append(cell.name)
             continue
-        s = json.loads((folder / cell.name / "report" / "summary.json").read_text())
+        s = json.loads((report / "summary.json").read_text())
         done.append({"cell": cell.name, "scenario": s["scenario"], "params": dict(cell.params),
                      "epochs": s["epochs"], "changes": s["changes"], "threshold": s["threshold"],
                      "unfinished": s["unfinished"],
@@ -151,7 +152,7 @@ def build_sweep_report(folder: Path) -> Path:
     if not cells:
         raise FileNotFoundError(f"{folder}: no finished run yet; run `hgrail sweep` or `hgrail resume` first")
     summary = {"folder": folder.name, "cells": cells, "missing": missing, "by_parameter": _by_parameter(cells)}
-    out = folder / "report"
+    out = folder / REPORT_DIR
     out.mkdir(exist_ok=True)
     write_report(out, f"H-GRAIL sweep: {folder.name}", summary, sweep_markdown(summary),
                  {"sweep_competence": sweep_figure(summary)}, CAPTIONS)
