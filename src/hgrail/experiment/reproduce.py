@@ -18,11 +18,11 @@ from .. import __version__
 from ..config import ExperimentConfig, apply_overrides, system_config
 from .backends import Backend, Task
 from .display import Display
-from .layout import PLAN_FILE, ExperimentError, run_folder, run_name
+from .layout import PLAN_FILE, ExperimentError, run_folder
 from .storage import make_writable_folder
 from .worker import is_finished
 
-__all__ = ["Plan", "claim_folder", "prepare_folder", "load_plan", "run_plan", "run_tasks"]
+__all__ = ["Plan", "claim_folder", "prepare_folder", "load_plan", "run_tasks"]
 
 
 @dataclass(frozen=True)
@@ -112,10 +112,3 @@ def run_tasks(tasks: list[Task], backend: Backend, checkpoint_every: int = 50,
                 lambda k, p: display.update(todo[k], labels[todo[k]], p), done)
     display.close()
     return status
-
-
-def run_plan(out: Path, plan: Plan, backend: Backend, checkpoint_every: int = 50) -> dict[str, str]:
-    """Run every unfinished run of ``plan``; return each run's status by ``system/seed_k``."""
-    tasks = plan.tasks(out)
-    status = run_tasks(tasks, backend, checkpoint_every)
-    return {run_name(out, folder): s for (_, folder), s in zip(tasks, status)}

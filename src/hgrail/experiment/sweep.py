@@ -27,6 +27,7 @@ from .layout import REPORT_DIR, SWEEP_FILE, ExperimentError
 from .reproduce import Plan, claim_folder, prepare_folder
 
 __all__ = ["Sweep", "Cell", "SweepError", "load_sweep", "parse_sweep", "prepare_sweep", "sweep_tasks", "load_cells"]
+
 _KEYS = {"scenarios", "systems", "seeds", "epochs", "set", "grid"}
 _OWN_KEYS = {"scenario", "system", "seed", "epochs"}  # a run's identity: set by the top-level keys only
 MAX_RUNS = 100_000
