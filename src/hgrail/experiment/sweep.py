@@ -23,11 +23,11 @@ from typing import Any
 from .. import __version__
 from ..config import ConfigError
 from ..scenarios import ScenarioError, builtin_names, load_scenario
-from .reproduce import ExperimentError, Plan, claim_folder, prepare_folder, run_folder
+from .layout import REPORT_DIR, SWEEP_FILE, ExperimentError
+from .reproduce import Plan, claim_folder, prepare_folder
 
-__all__ = ["Sweep", "Cell", "SweepError", "load_sweep", "parse_sweep", "prepare_sweep", "SWEEP_FILE"]
+__all__ = ["Sweep", "Cell", "SweepError", "load_sweep", "parse_sweep", "prepare_sweep", "sweep_tasks", "load_cells"]
 
-SWEEP_FILE = "sweep.json"
 _KEYS = {"scenarios", "systems", "seeds", "epochs", "set", "grid"}
 _OWN_KEYS = {"scenario", "system", "seed", "epochs"}  # a run's identity: set by the top-level keys only
 MAX_RUNS = 100_000
@@ -84,9 +84,9 @@ def point_label(params: tuple[tuple[str, str], ...] | dict, sep: str = ", ") -> 
 
 
 def _safe(name: str) -> str:
-    """One visible folder name: no separators, no leading dot (so never ``..``), never ``report``."""
+    """One visible folder name: no separators, no leading dot (so never ``..``), never the report's."""
     name = re.sub(r"[^A-Za-z0-9_.,=+-]", "_", name)
-    return f"_{name}" if name in ("", "report") or name.startswith(".") else name
+    return f"_{name}" if name in ("", REPORT_DIR) or name.startswith(".") else name
 
 
 def _value(v: Any) -> str:
@@ -266,7 +266,7 @@ def sweep_tasks(out: Path, cells: list[Cell]) -> tuple[list, list[str]]:
     tasks, labels = [], []
     for cell in cells:
         point = point_label(cell.params, ",")
-        for config in cell.plan.configs():
-            tasks.append((config, run_folder(out / cell.name, config)))
-            labels.append(f"{point} {config.system} seed {config.seed}".strip())
+        cell_tasks = cell.plan.tasks(out / cell.name)
+        tasks += cell_tasks
+        labels += [f"{point} {c.system} seed {c.seed}".strip() for c, _ in cell_tasks]
     return tasks, labels
