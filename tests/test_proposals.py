@@ -141,8 +141,7 @@ def test_negatives_live_in_their_own_ring():
 CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
-              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
-              "experts.focus": True}
+              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -232,30 +231,3 @@ def test_recent_share_draws_from_what_came_after_the_change():
     seen.clear()
     u.train(np.random.default_rng(1))
     assert np.concatenate(seen).min() >= 250 and np.concatenate(seen).max() == 299
-
-
-def test_focus_reads_only_the_object_nearest_the_success():
-    """focus: the slot of least norm among present objects at the success states wins; U_g then does
-    not move when any other object's slot changes (vanishes, appears)."""
-    import numpy as np
-
-    from hgrail.agent.experts import ExpertConfig, UtilityModel
-
-    slots = np.zeros((3, 13))  # 3 objects: [9 relative] [3 presence] [1 light]
-    for j in range(3):
-        slots[j, 3 * j:3 * j + 3] = slots[j, 9 + j] = 1.0
-    u = UtilityModel(13, ExpertConfig(focus=True), np.random.default_rng(0), slots)
-    rng = np.random.default_rng(1)
-    states = np.hstack([rng.uniform(-1, 1, (15, 9)), np.ones((15, 3)), np.zeros((15, 1))])
-    states[-1, 3:6] = 0.01  # object 1 is at the end effector when the goal happens
-    states[-1, 0:3] = 0.0  # object 0 absent (all zeros), never chosen
-    states[-1, 9] = 0.0
-    u.add_trace(states, np.linspace(0.1, 1.0, 15))
-    u.train(rng)
-    assert u._nearest.tolist() == [0.0, 1.0, 0.0] and not u.w1[[0, 1, 2, 6, 7, 8, 9, 11]].any()
-    probe = states[:3].copy()
-    before = u(probe).copy()
-    probe[:, [0, 1, 2, 6, 7, 8, 9, 11]] = rng.uniform(-1, 1, (3, 8))
-    assert np.array_equal(u(probe), before)
-    probe[:, 3] += 0.5
-    assert not np.array_equal(u(probe), before)

@@ -66,11 +66,6 @@ class ExpertConfig:
     """Minibatches of 32 per training call (SPEC §5.9: 48, enough to fit each new trace; hgrail-authors: 16)."""
     buffer_size: int = 4000
     """Labelled perceptions kept per goal."""
-    focus: bool = False
-    """SPEC §5.9 candidate: U_g reads only its goal's object (the slot of ``perception_slots`` nearest the
-    end effector in the most of g's success states) and the components outside every slot (lights,
-    gripper), so objects the goal does not need cannot move it: what precedes g is left to the Sub-Goal
-    Selector, as with the scripted skills of ``hgrail-oracle-skills`` (off: the whole perception)."""
     recent_share: float = 0.0
     """SPEC §5.9 candidate: once the agent has seen the scene change (the frame at a full reset differs
     from the last one's), this share of each training minibatch is drawn from the perceptions stored
@@ -282,8 +277,7 @@ class UtilityModel:
     def __init__(self, n_obs: int, config: ExpertConfig, rng: np.random.Generator,
                  slots: Array | None = None) -> None:
         self.config = config
-        self.slots = slots if config.slot_dropout > 0 or config.focus else None  #: object slots (rows)
-        self._nearest = np.zeros(0 if self.slots is None else len(self.slots))  # focus: success states per slot
+        self.slots = slots if config.slot_dropout > 0 else None  #: object slots (rows) for slot_dropout
         self.w1 = rng.normal(0.0, 1.0 / np.sqrt(n_obs), (n_obs, config.hidden))
         self.b1 = np.zeros(config.hidden)
         self.w2 = rng.normal(0.0, 1.0 / np.sqrt(config.hidden), config.hidden)
@@ -323,8 +317,6 @@ class UtilityModel:
             self._relabel_contradicted(states, labels)
         self.add(states, labels)
         self.n_traces += 1
-        if self.config.focus and self.slots is not None:
-            self._focus(states[-1])
 
     def _relabel_contradicted(self, states: Array, labels: Array) -> None:
         """Negatives next to a success trace's states take the label of the nearest one."""
@@ -336,16 +328,6 @@ class UtilityModel:
         nearest = d2.argmin(axis=1)
         close = d2[np.arange(len(zeros)), nearest] <= self.config.relabel_radius ** 2
         self._y[zeros[close]] = labels[nearest[close]]
-
-    def _focus(self, success: Array) -> None:
-        """Count the object nearest the end effector in this success state (a present object's slot of
-        least norm: an absent one reads all zeros) and let U_g read only the most counted one."""
-        norms = np.where((self.slots * success != 0).any(axis=1), (self.slots * success ** 2).sum(axis=1), np.inf)
-        if np.isfinite(norms).any():
-            self._nearest[int(norms.argmin())] += 1
-            mask = self.slots[int(self._nearest.argmax())] + (self.slots.sum(axis=0) == 0)
-            self.w1 *= mask[:, None]
-            self._active = mask
 
     def scene_changed(self) -> None:
         """The agent saw the scene change: ``recent_share`` now draws from what is stored from here on."""
