@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from ..scenarios import Scenario, ScenarioError, load_scenario
 from ..scenarios.world import START, Contact, WorldState
-from .rendering import TopCamera, TopView
+from .rendering import TopView
 
 __all__ = ["Scene", "SceneEnvMixin", "resolve_scenario", "is_partial_reset"]
 
@@ -91,19 +91,6 @@ class Scene:
         self._phase_rules = scenario.phases[0].rules()
         self.state = START
         self._refresh()
-
-    # experiment/given.py draws the goals' frames with the renderer's camera, background and opacity.
-    @property
-    def camera(self) -> TopCamera | None:
-        return None if self.renderer is None else self.renderer.camera
-
-    @property
-    def background(self) -> tuple[int, int, int] | None:
-        return None if self.renderer is None else self.renderer.background
-
-    @property
-    def alpha_off(self) -> float | None:
-        return None if self.renderer is None else self.renderer.alpha_off
 
     # --- phase and state ----------------------------------------------------------------------
     @property

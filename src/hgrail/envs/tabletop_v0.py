@@ -61,7 +61,6 @@ class TabletopEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.flo
         self.contract = TabletopContract(self.scenario, image_size, clip=False)
         self.observation_space, self.action_space = self.contract.observation_space, self.contract.action_space
         self.start_height = self.contract.height(start_height)
-        self._inv_extent = self.contract.inv_extent  # experiment/oracle.py reads it
         self.scene = Scene(self.scenario, self._renderer(image_size))
         self._home = {o.name: (o.position[0], o.position[1]) for o in self.scenario.objects}
         self.ee: tuple[float, float, float] = self.contract.centre(self.start_height)

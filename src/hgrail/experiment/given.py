@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..agent.goal_discovery import GoalDiscoveryConfig, GoalRepresentation, detect
-from ..envs.rendering import draw_scene
+from ..config import ConfigError
 from ..scenarios import Scenario
 from ..scenarios.world import START, WorldState
 
@@ -30,9 +30,11 @@ def _state_where(event: tuple[str, ...]) -> WorldState:
 
 def given_goals(env: gym.Env, scenario: Scenario, config: GoalDiscoveryConfig) -> list[GoalRepresentation]:
     """One goal representation per ground-truth goal, in scenario order."""
-    scene = env.unwrapped.scene
-    draw = lambda state: draw_scene(scene.camera, scenario.objects, state, frozenset(),  # noqa: E731
-                                    scene.background, scene.alpha_off)
+    renderer = env.unwrapped.scene.renderer
+    if renderer is None:
+        raise ConfigError(f"agent.goals=given: env {scenario.env!r} draws its frames with no top-view renderer "
+                          "to draw the goals with; use agent.goals=discovered")
+    draw = lambda state: renderer.frame(state, frozenset())  # noqa: E731
     before = draw(START)
     goals = []
     for goal in scenario.goals:

@@ -70,7 +70,7 @@ class OracleSkills:
                 obj = event[-1]  # the button pressed, the cylinder grabbed, the box placed into
                 home = np.array([*scenario.object(obj).position, 0.0])
                 self._targets[goal] = (names.index(obj), home, home + [0.0, 0.0, _TARGET_Z[event[0]]])
-            self._extent = 1.0 / env._inv_extent
+            self._extent = 1.0 / env.contract.inv_extent
         elif self._plane:
             self._balls = {goal: [name for name, _ in env._balls].index(event[1]) for goal, event in events.items()}
         else:
