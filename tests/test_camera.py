@@ -151,7 +151,7 @@ def test_round_box_appears_in_phase1():
     env.set_phase(1)
     phase1, _ = env.reset()
     round_box = object_mask(env, "round_box")
-    background = np.array(env.scene.background, dtype=np.uint8)
+    background = np.array(env.scene.renderer.background, dtype=np.uint8)
     assert (phase0["image"][round_box] == background).all()
     assert not (phase1["image"][round_box] == background).all(axis=-1).any()
 

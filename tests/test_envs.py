@@ -126,7 +126,7 @@ def test_tabletop_contract_moves_at_most_max_move_inside_the_workspace():
 
 def test_scene_without_a_renderer_takes_the_envs_frames():
     scene = Scene(load_scenario("rldm2025-tabletop"))
-    assert scene.clean_frame is None and scene.camera is None
+    assert scene.clean_frame is None and scene.renderer is None
     scene.clean_frame = np.full((8, 8, 3), 7, np.uint8)
     scene.touch([("press", "green_button")])  # no drawing: the env's frame stays
     assert (scene.frame(0.0, np.random.default_rng(0)) == 7).all()

@@ -152,10 +152,10 @@ def test_phase1_orange_button_gone(table1):
     mask = env.scene.renderer.camera.disk(*obj.position, obj.size)
     assert mask.sum() > 0
     frame = env.scene.clean_frame
-    assert (frame[mask] == np.array(env.scene.background, dtype=np.uint8)).all()
+    assert (frame[mask] == np.array(env.scene.renderer.background, dtype=np.uint8)).all()
     # ... while in phase 0 it was drawn there.
     phase0 = TabletopEnv().reset(seed=0)[0]["image"]
-    assert not (phase0[mask] == np.array(env.scene.background, dtype=np.uint8)).all(axis=-1).any()
+    assert not (phase0[mask] == np.array(env.scene.renderer.background, dtype=np.uint8)).all(axis=-1).any()
     # The orange button's perception slot holds the sentinel and a zero presence bit.
     obs = env.step(np.zeros(3, dtype=np.float32))[0]
     n = len(env.scenario.objects)
