@@ -324,8 +324,14 @@ def test_ctrl_c_stops_the_arm_then_the_run(simulate, robot_file, tmp_path):
     import rtde_receive
 
     sim = simulate("--realtime")
-    run = subprocess.Popen([*HGRAIL, "run", *SHORT_RUN, "--robot", str(robot_file), "--out", str(tmp_path / "run")],
-                           stderr=subprocess.PIPE, text=True)
+    # A shell's background job ignores SIGINT, and a child inherits that: catch it here so the run does
+    # not (an exec resets a caught signal to its default), as under a terminal's Ctrl-C.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        run = subprocess.Popen([*HGRAIL, "run", *SHORT_RUN, "--robot", str(robot_file), "--out",
+                                str(tmp_path / "run")], stderr=subprocess.PIPE, text=True)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     time.sleep(3.0)  # moving in real time: the reset's travel, then the first steps
     run.send_signal(signal.SIGINT)
     _, err = run.communicate(timeout=20)
