@@ -105,9 +105,9 @@ class ExpertConfig:
             raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1, "
                              "anti_trace_patience >= 1, min_traces >= 1")
         if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1 \
-                or self.negative_memory < 0 or not 0 <= self.slot_dropout < 1:
+                or self.negative_memory < 0 or not 0 <= self.slot_dropout < 1 or not 0 <= self.recent_share <= 1:
             raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1, "
-                             "negative_memory >= 0, slot_dropout in [0, 1)")
+                             "negative_memory >= 0, slot_dropout in [0, 1), recent_share in [0, 1]")
 
 
 def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator) -> Array:
