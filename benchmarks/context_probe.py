@@ -15,12 +15,8 @@ measured:
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
-
-from hgrail.config import ExperimentConfig, apply_overrides, system_config
-from hgrail.experiment.driver import Run
+from expert_probe import probe_parser, trained_run  # this folder's helpers (run as a script)
 
 DISTANCES = (0.3, 0.15, 0.05)
 
@@ -37,27 +33,14 @@ def perception(env, ee: np.ndarray, lit: set[str], absent: set[str]) -> np.ndarr
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="rldm2025-tabletop")
-    parser.add_argument("--system", default="hgrail")
-    parser.add_argument("--seed", type=int, default=10)
-    parser.add_argument("--epoch", type=int, required=True, help="train up to this epoch first")
-    parser.add_argument("--goal", required=True, help="ground-truth goal whose U_g is scored, e.g. G4")
+    parser = probe_parser(__doc__.splitlines()[0], "ground-truth goal whose U_g is scored, e.g. G4")
     parser.add_argument("--object", required=True, help="the goal's object, scored around")
     parser.add_argument("--restore", default="", help="objects to put back (comma-separated)")
     parser.add_argument("--remove", default="", help="objects to take away (comma-separated)")
     parser.add_argument("--lit", default="", help="buttons lit in every scene (comma-separated)")
     parser.add_argument("--samples", type=int, default=200)
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
-    config = ExperimentConfig(scenario=args.scenario, system=args.system, seed=args.seed,
-                              agent=system_config(args.system))
-    run = Run(apply_overrides(config, dict(kv.split("=", 1) for kv in args.set)))
-    while run.epoch < args.epoch:
-        run.step()
-    goal = {gt: a for a, gt in run.result.goal_map.items()}.get(args.goal)
-    if goal is None:
-        raise SystemExit(f"{args.goal} is not discovered by epoch {args.epoch}")
+    run, goal = trained_run(args)
     env, utility = run.env.unwrapped, run.agent.utilities[goal]
     split = lambda text: {s for s in text.split(",") if s}  # noqa: E731
     restore, remove, lit = split(args.restore), split(args.remove), split(args.lit)

@@ -73,26 +73,38 @@ def print_buffer(run: Run, goal: int, name: str) -> None:
                       f"mean label {y[k].mean():.2f}, zeros {int((y[k] == 0).sum()):3d}, mean U {u[k].mean():.2f}")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def probe_parser(description: str, goal_help: str) -> argparse.ArgumentParser:
+    """The options every probe takes: which run, trained up to which epoch, and which goal."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--scenario", default="rldm2025-tabletop")
     parser.add_argument("--system", default="hgrail")
     parser.add_argument("--seed", type=int, default=10)
     parser.add_argument("--epoch", type=int, required=True, help="train up to this epoch first")
-    parser.add_argument("--goal", required=True, help="ground-truth goal to test, e.g. G2")
-    parser.add_argument("--object", help="object (name or part of it) to bin the expert's buffer around")
-    parser.add_argument("--tests", type=int, default=2, help="frozen test epochs to print")
+    parser.add_argument("--goal", required=True, help=goal_help)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    args = parser.parse_args()
+    return parser
+
+
+def trained_run(args: argparse.Namespace) -> tuple[Run, int]:
+    """The run of ``args`` trained up to ``--epoch``, and the agent goal mapped to ``--goal``."""
     config = ExperimentConfig(scenario=args.scenario, system=args.system, seed=args.seed,
                               agent=system_config(args.system))
     run = Run(apply_overrides(config, dict(kv.split("=", 1) for kv in args.set)))
     while run.epoch < args.epoch:
         run.step()
-    names = run.result.goal_map
-    goal = {gt: a for a, gt in names.items()}.get(args.goal)
+    goal = {gt: a for a, gt in run.result.goal_map.items()}.get(args.goal)
     if goal is None:
         raise SystemExit(f"{args.goal} is not discovered by epoch {args.epoch}")
+    return run, goal
+
+
+def main() -> None:
+    parser = probe_parser(__doc__.splitlines()[0], "ground-truth goal to test, e.g. G2")
+    parser.add_argument("--object", help="object (name or part of it) to bin the expert's buffer around")
+    parser.add_argument("--tests", type=int, default=2, help="frozen test epochs to print")
+    args = parser.parse_args()
+    run, goal = trained_run(args)
+    names = run.result.goal_map
     if args.object:
         print_buffer(run, goal, args.object)
     print_steps(run, names)
