@@ -141,7 +141,8 @@ def test_negatives_live_in_their_own_ring():
 CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
-              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5}
+              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
+              "experts.context_transfer": 0.5}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -170,7 +171,7 @@ def test_every_5_9_setting_is_tested_alone():
 def test_each_candidate_left_off_is_live_when_switched_on(key):
     assert _get(AgentConfig(), key) != CANDIDATES[key]
     on = apply_overrides(AgentConfig(), {key: CANDIDATES[key]})
-    after_change = ("motivation_selector.renew_on_scene_change", "experts.recent_share")
+    after_change = ("motivation_selector.renew_on_scene_change", "experts.recent_share", "experts.context_transfer")
     if key in after_change:  # they act after a change of scene: the phase change
         config = ExperimentConfig(epochs=120, eval_every=60, eval_epochs=1, agent=on)
         off = dataclasses.replace(config, agent=AgentConfig())
@@ -231,3 +232,31 @@ def test_recent_share_draws_from_what_came_after_the_change():
     seen.clear()
     u.train(np.random.default_rng(1))
     assert np.concatenate(seen).min() >= 250 and np.concatenate(seen).max() == 299
+
+
+def test_context_transfer_shows_old_perceptions_in_the_new_context():
+    """context_transfer: after a change, a share of each minibatch is perceptions stored before it whose
+    changed components are copied from perceptions stored since; it stops once min_traces successes
+    came after the change. The stored perceptions are untouched."""
+    import numpy as np
+
+    from hgrail.agent.experts import ExpertConfig, UtilityModel
+
+    u = UtilityModel(2, ExpertConfig(context_transfer=0.5, min_traces=2), np.random.default_rng(0))
+    seen: list = []
+    u._sgd_step = lambda x, y: seen.append(x.copy()) or np.full(len(y), 0.5)
+    u.add(np.column_stack([np.arange(100.0), np.full(100, 7.0)]), np.ones(100))  # before: column 1 reads 7
+    u.scene_changed(np.array([False, True]))
+    u.add(np.column_stack([np.arange(100.0, 110.0), np.full(10, -3.0)]), np.zeros(10))  # since: -3
+    u.train(np.random.default_rng(1))
+    rows = np.concatenate(seen)
+    edited = rows[(rows[:, 0] < 100) & (rows[:, 1] == -3.0)]
+    assert 0.45 < len(edited) / len(rows) < 0.6  # the share, plus the few uniform draws from after
+    assert not ((rows[:, 0] >= 100) & (rows[:, 1] == 7.0)).any()
+    assert (u._x[:100, 1] == 7.0).all()
+    for _ in range(2):
+        u.add_trace(np.array([[200.0, -3.0]]), np.ones(1))
+    seen.clear()
+    u.train(np.random.default_rng(1))
+    rows = np.concatenate(seen)
+    assert not ((rows[:, 0] < 100) & (rows[:, 1] == -3.0)).any()  # two successes since: stopped

@@ -127,6 +127,7 @@ class HGrailAgent:
         self.flags = 0
         self._discoveries: list[Discovery] = []
         self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
+        self._scene_x: NDArray | None = None  # and the perception
 
     def candidate_pool(self) -> CandidatePool:
         """A fresh pool of candidate actions for this agent's action space (an evaluation's own)."""
@@ -150,7 +151,8 @@ class HGrailAgent:
         cfg, rngs = self.config, self.rngs
         self.epoch, self._discoveries = epoch, []
         self._observe(env.reset()[0], reset=True)
-        if self.learning and (cfg.motivation_selector.renew_on_scene_change or cfg.experts.recent_share):
+        if self.learning and (cfg.motivation_selector.renew_on_scene_change or cfg.experts.recent_share
+                              or cfg.experts.context_transfer or cfg.subgoal_selector.forget_on_scene_change):
             self._look_at_scene()
         # 1. Motivation Selector: discovery or competence (Rnd-GD: always competence).
         if top is not None:
@@ -326,10 +328,22 @@ class HGrailAgent:
         if self._scene is not None and detect(self._scene, self._frame, self.config.goal_discovery) is not None:
             if self.config.motivation_selector.renew_on_scene_change:
                 self.motivation_selector.renew()
-            if self.config.experts.recent_share:
+            if self.config.subgoal_selector.forget_on_scene_change:
+                self.subgoal_selector.memory.clear()
+            if self.config.experts.recent_share or self.config.experts.context_transfer:
+                changed = self._changed_objects()
                 for utility in self.utilities:
-                    utility.scene_changed()
-        self._scene = self._frame
+                    utility.scene_changed(changed)
+        self._scene, self._scene_x = self._frame, self.x.copy()
+
+    def _changed_objects(self) -> NDArray | None:
+        """The perception components of the objects present at one of the last two full resets only (an
+        object reads all zeros when absent); None without ``context_transfer`` or an object layout."""
+        if not self.config.experts.context_transfer or self.slots is None or self._scene_x is None:
+            return None
+        present = [(np.abs(x) @ self.slots.T) > 0 for x in (self._scene_x, self.x)]
+        changed = ((present[0] != present[1]).astype(np.float64) @ self.slots) > 0
+        return changed if changed.any() else None
 
     def preload_goals(self, goals: list[GoalRepresentation]) -> None:
         """Give the agent its goals instead of discovering them (``goals = "given"``)."""

@@ -48,6 +48,10 @@ class SubGoalSelectorConfig:
     """SPEC §5.9: counted sub-goal transitions replayed (Dyna-style) after each trial; 0: none."""
     replay_memory: int = 500
     """Most recent counted transitions kept for replay."""
+    forget_on_scene_change: bool = False
+    """SPEC §5.9 candidate: once the agent has seen the scene change (the frame at a full reset differs from
+    the last one's), the transitions kept for replay are dropped: they come from a world that is gone, and
+    replaying them keeps a vanished goal's chain valued (off: replay spans the change)."""
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")

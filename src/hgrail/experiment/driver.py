@@ -69,8 +69,7 @@ class Run:
         if config.agent.skills == "oracle":  # the diagnostic upper bound: reads ground truth by design
             skills = OracleSkills(self.env.unwrapped, self.scenario, self.result.goal_map).make
         self.agent = HGrailAgent(config.agent, self.env.observation_space, self.env.action_space, rngs,
-                                 world_model=self._exact_model(), skills=skills,
-                                 slots=getattr(self.env.unwrapped, "perception_slots", None))
+                                 world_model=self._exact_model(), skills=skills, slots=self._slots())
         self.env.reset(seed=rngs.env)
         self.eval_rngs = make_rngs(eval_seed)
         self.eval_candidates = self.agent.candidate_pool()
@@ -81,6 +80,15 @@ class Run:
             for i, goal in enumerate(self.scenario.goals):
                 self.result.goal_map[i] = goal.name
                 self.result.events.append(_event(0, "discovery", goal=i, ground_truth=goal.name, detail="given"))
+
+    def _slots(self) -> np.ndarray | None:
+        """The env's object slots, for the experts' options that edit objects in a perception."""
+        slots = getattr(self.env.unwrapped, "perception_slots", None)
+        experts = self.config.agent.experts
+        if slots is None and (experts.slot_dropout or experts.context_transfer):
+            raise ConfigError(f"agent.experts.slot_dropout and context_transfer need objects in the perception; "
+                              f"env {self.scenario.env!r} has no perception_slots: leave them at 0")
+        return slots
 
     def _exact_model(self) -> EnvForwardModel | None:
         if self.config.agent.world_model != "exact":
