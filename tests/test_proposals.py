@@ -142,7 +142,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
               "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
-              "experts.context_transfer": 0.5}
+              "experts.context_transfer": 0.5, "subgoal_selector.skip_failed": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -260,3 +260,20 @@ def test_context_transfer_shows_old_perceptions_in_the_new_context():
     u.train(np.random.default_rng(1))
     rows = np.concatenate(seen)
     assert not ((rows[:, 0] < 100) & (rows[:, 1] == -3.0)).any()  # two successes since: stopped
+
+
+def test_skip_failed_avoids_a_sub_goal_that_failed_from_the_same_state():
+    """skip_failed: the skipped goals are not chosen while another one is available; when every available
+    goal is skipped the choice is among all of them again."""
+    import numpy as np
+
+    from hgrail.agent.subgoal_selector import SubGoalSelector
+
+    s = SubGoalSelector()
+    for _ in range(3):
+        s.add_goal()
+    s.row(2, 0)[:] = [5.0, 0.0, 0.0]  # goal 0 is by far the best from state 0
+    rng = np.random.default_rng(0)
+    assert {s.select(2, 0, 1.0, rng) for _ in range(20)} == {0}
+    assert {s.select(2, 0, 1.0, rng, skip=0b001) for _ in range(50)} == {1, 2}
+    assert {s.select(2, 0, 1.0, rng, skip=0b111) for _ in range(20)} == {0}

@@ -168,12 +168,17 @@ class HGrailAgent:
             top = self.goal_selector.select(rngs.goal)
         record = EpochRecord(epoch, motivation, top)
         record.temperature = self.subgoal_selector.tau(self.competence.competence(top))
+        failed: dict[int, int] = {}  # flag state -> sub-goals tried from it in vain this epoch (skip_failed)
         while not holds(self.flags, top) and len(record.trials) < cfg.max_trials_per_epoch:
             if record.trials:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
             # 3. Sub-Goal Selector: which goal to attempt from here; 4. its expert acts.
-            subgoal = self.subgoal_selector.select(top, self.flags, self.competence.competence(top), rngs.subgoal)
-            record.trials.append(self.run_trial(env, subgoal, top))
+            subgoal = self.subgoal_selector.select(top, self.flags, self.competence.competence(top), rngs.subgoal,
+                                                   skip=failed.get(self.flags, 0))
+            trial = self.run_trial(env, subgoal, top)
+            record.trials.append(trial)
+            if cfg.subgoal_selector.skip_failed and trial.end == trial.start:
+                failed[trial.start] = failed.get(trial.start, 0) | 1 << subgoal
         record.success = holds(self.flags, top)
         if self.learning:
             self.goal_selector.update(top, self.competence.improvement(top))
