@@ -141,8 +141,7 @@ def test_negatives_live_in_their_own_ring():
 CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
-              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
-              "experts.context_transfer": 0.5, "subgoal_selector.skip_failed": True}
+              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -171,7 +170,7 @@ def test_every_5_9_setting_is_tested_alone():
 def test_each_candidate_left_off_is_live_when_switched_on(key):
     assert _get(AgentConfig(), key) != CANDIDATES[key]
     on = apply_overrides(AgentConfig(), {key: CANDIDATES[key]})
-    after_change = ("motivation_selector.renew_on_scene_change", "experts.recent_share", "experts.context_transfer")
+    after_change = ("motivation_selector.renew_on_scene_change", "experts.recent_share")
     if key in after_change:  # they act after a change of scene: the phase change
         config = ExperimentConfig(epochs=120, eval_every=60, eval_epochs=1, agent=on)
         off = dataclasses.replace(config, agent=AgentConfig())
@@ -234,46 +233,10 @@ def test_recent_share_draws_from_what_came_after_the_change():
     assert np.concatenate(seen).min() >= 250 and np.concatenate(seen).max() == 299
 
 
-def test_context_transfer_shows_old_perceptions_in_the_new_context():
-    """context_transfer: after a change, a share of each minibatch is perceptions stored before it whose
-    changed components are copied from perceptions stored since; it stops once min_traces successes
-    came after the change. The stored perceptions are untouched."""
-    import numpy as np
+def test_slot_dropout_needs_an_env_with_object_slots():
+    """On an env without objects in its perception, slot_dropout is an error, not a silent no-op."""
+    from hgrail.config import ConfigError
 
-    from hgrail.agent.experts import ExpertConfig, UtilityModel
-
-    u = UtilityModel(2, ExpertConfig(context_transfer=0.5, min_traces=2), np.random.default_rng(0))
-    seen: list = []
-    u._sgd_step = lambda x, y: seen.append(x.copy()) or np.full(len(y), 0.5)
-    u.add(np.column_stack([np.arange(100.0), np.full(100, 7.0)]), np.ones(100))  # before: column 1 reads 7
-    u.scene_changed(np.array([False, True]))
-    u.add(np.column_stack([np.arange(100.0, 110.0), np.full(10, -3.0)]), np.zeros(10))  # since: -3
-    u.train(np.random.default_rng(1))
-    rows = np.concatenate(seen)
-    edited = rows[(rows[:, 0] < 100) & (rows[:, 1] == -3.0)]
-    assert 0.45 < len(edited) / len(rows) < 0.6  # the share, plus the few uniform draws from after
-    assert not ((rows[:, 0] >= 100) & (rows[:, 1] == 7.0)).any()
-    assert (u._x[:100, 1] == 7.0).all()
-    for _ in range(2):
-        u.add_trace(np.array([[200.0, -3.0]]), np.ones(1))
-    seen.clear()
-    u.train(np.random.default_rng(1))
-    rows = np.concatenate(seen)
-    assert not ((rows[:, 0] < 100) & (rows[:, 1] == -3.0)).any()  # two successes since: stopped
-
-
-def test_skip_failed_avoids_a_sub_goal_that_failed_from_the_same_state():
-    """skip_failed: the skipped goals are not chosen while another one is available; when every available
-    goal is skipped the choice is among all of them again."""
-    import numpy as np
-
-    from hgrail.agent.subgoal_selector import SubGoalSelector
-
-    s = SubGoalSelector()
-    for _ in range(3):
-        s.add_goal()
-    s.row(2, 0)[:] = [5.0, 0.0, 0.0]  # goal 0 is by far the best from state 0
-    rng = np.random.default_rng(0)
-    assert {s.select(2, 0, 1.0, rng) for _ in range(20)} == {0}
-    assert {s.select(2, 0, 1.0, rng, skip=0b001) for _ in range(50)} == {1, 2}
-    assert {s.select(2, 0, 1.0, rng, skip=0b111) for _ in range(20)} == {0}
+    on = apply_overrides(AgentConfig(), {"experts.slot_dropout": 0.2})
+    with pytest.raises(ConfigError, match="perception_slots"):
+        run_experiment(ExperimentConfig(scenario="icdl2022-reach", epochs=2, agent=on))

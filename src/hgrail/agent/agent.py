@@ -127,7 +127,6 @@ class HGrailAgent:
         self.flags = 0
         self._discoveries: list[Discovery] = []
         self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
-        self._scene_x: NDArray | None = None  # and the perception
 
     def candidate_pool(self) -> CandidatePool:
         """A fresh pool of candidate actions for this agent's action space (an evaluation's own)."""
@@ -151,8 +150,7 @@ class HGrailAgent:
         cfg, rngs = self.config, self.rngs
         self.epoch, self._discoveries = epoch, []
         self._observe(env.reset()[0], reset=True)
-        if self.learning and (cfg.motivation_selector.renew_on_scene_change or cfg.experts.recent_share
-                              or cfg.experts.context_transfer or cfg.subgoal_selector.forget_on_scene_change):
+        if self.learning and (cfg.motivation_selector.renew_on_scene_change or cfg.experts.recent_share):
             self._look_at_scene()
         # 1. Motivation Selector: discovery or competence (Rnd-GD: always competence).
         if top is not None:
@@ -168,17 +166,12 @@ class HGrailAgent:
             top = self.goal_selector.select(rngs.goal)
         record = EpochRecord(epoch, motivation, top)
         record.temperature = self.subgoal_selector.tau(self.competence.competence(top))
-        failed: dict[int, int] = {}  # flag state -> sub-goals tried from it in vain this epoch (skip_failed)
         while not holds(self.flags, top) and len(record.trials) < cfg.max_trials_per_epoch:
             if record.trials:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
             # 3. Sub-Goal Selector: which goal to attempt from here; 4. its expert acts.
-            subgoal = self.subgoal_selector.select(top, self.flags, self.competence.competence(top), rngs.subgoal,
-                                                   skip=failed.get(self.flags, 0))
-            trial = self.run_trial(env, subgoal, top)
-            record.trials.append(trial)
-            if cfg.subgoal_selector.skip_failed and trial.end == trial.start:
-                failed[trial.start] = failed.get(trial.start, 0) | 1 << subgoal
+            subgoal = self.subgoal_selector.select(top, self.flags, self.competence.competence(top), rngs.subgoal)
+            record.trials.append(self.run_trial(env, subgoal, top))
         record.success = holds(self.flags, top)
         if self.learning:
             self.goal_selector.update(top, self.competence.improvement(top))
@@ -333,22 +326,10 @@ class HGrailAgent:
         if self._scene is not None and detect(self._scene, self._frame, self.config.goal_discovery) is not None:
             if self.config.motivation_selector.renew_on_scene_change:
                 self.motivation_selector.renew()
-            if self.config.subgoal_selector.forget_on_scene_change:
-                self.subgoal_selector.memory.clear()
-            if self.config.experts.recent_share or self.config.experts.context_transfer:
-                changed = self._changed_objects()
+            if self.config.experts.recent_share:
                 for utility in self.utilities:
-                    utility.scene_changed(changed)
-        self._scene, self._scene_x = self._frame, self.x.copy()
-
-    def _changed_objects(self) -> NDArray | None:
-        """The perception components of the objects present at one of the last two full resets only (an
-        object reads all zeros when absent); None without ``context_transfer`` or an object layout."""
-        if not self.config.experts.context_transfer or self.slots is None or self._scene_x is None:
-            return None
-        present = [(np.abs(x) @ self.slots.T) > 0 for x in (self._scene_x, self.x)]
-        changed = ((present[0] != present[1]).astype(np.float64) @ self.slots) > 0
-        return changed if changed.any() else None
+                    utility.scene_changed()
+        self._scene = self._frame
 
     def preload_goals(self, goals: list[GoalRepresentation]) -> None:
         """Give the agent its goals instead of discovering them (``goals = "given"``)."""

@@ -71,12 +71,6 @@ class ExpertConfig:
     from the last one's), this share of each training minibatch is drawn from the perceptions stored
     since, so the new context is not outweighed by thousands of perceptions from a world that is gone
     (0, and before any change: uniform over the buffer, SPEC §5.7)."""
-    context_transfer: float = 0.0
-    """SPEC §5.9 candidate: once the agent has seen the scene change, this share of each training minibatch
-    is perceptions stored before the change seen in the new context: the components of the objects whose
-    presence changed between the two full resets (vanished or appeared) are copied from a random
-    perception stored since. Until U_g holds ``min_traces`` success traces from after the change, so the
-    skill keeps acting where only objects it may not need came or went (0: SPEC §5.7)."""
     relabel_radius: float = 0.1
     """SPEC §5.9 (0 in hgrail-authors): a stored negative lying within this distance (in perception
     units) of a state of a new success trace is given that state's label instead, since the goal was
@@ -111,11 +105,9 @@ class ExpertConfig:
             raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1, "
                              "anti_trace_patience >= 1, min_traces >= 1")
         if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1 \
-                or self.negative_memory < 0 or not 0 <= self.slot_dropout < 1 or not 0 <= self.recent_share <= 1 \
-                or not 0 <= self.context_transfer <= 1:
+                or self.negative_memory < 0 or not 0 <= self.slot_dropout < 1 or not 0 <= self.recent_share <= 1:
             raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1, "
-                             "negative_memory >= 0, slot_dropout in [0, 1), recent_share and context_transfer "
-                             "in [0, 1]")
+                             "negative_memory >= 0, slot_dropout in [0, 1), recent_share in [0, 1]")
 
 
 def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator) -> Array:
@@ -300,8 +292,6 @@ class UtilityModel:
         self.trained = False
         self.n_traces = 0  #: success traces stored
         self._since_change: int | None = None  # perceptions stored when the scene last changed
-        self._changed: Array | None = None  # context_transfer: components of the objects that came or went
-        self._traces_at_change = 0
 
     @property
     def trusted(self) -> bool:
@@ -339,11 +329,9 @@ class UtilityModel:
         close = d2[np.arange(len(zeros)), nearest] <= self.config.relabel_radius ** 2
         self._y[zeros[close]] = labels[nearest[close]]
 
-    def scene_changed(self, changed: Array | None = None) -> None:
-        """The agent saw the scene change: ``recent_share`` now draws from what is stored from here on, and
-        ``context_transfer`` edits the components ``changed`` (a bool mask) of what was stored before."""
+    def scene_changed(self) -> None:
+        """The agent saw the scene change: ``recent_share`` now draws from what is stored from here on."""
         self._since_change = self._n
-        self._changed, self._traces_at_change = changed, self.n_traces
 
     def add_negative(self, x: Array) -> None:
         """Store an anti-trace perception with label 0 (in its own ring with ``negative_memory``)."""
@@ -377,35 +365,19 @@ class UtilityModel:
         negatives = min(self._n_negatives, len(self._negatives))
         since = 0 if self._since_change is None else min(self._n - self._since_change, size)
         recent = round(self.config.recent_share * min(32, size + negatives)) if since else 0
-        transfer, before = self._transfer_rows(since, min(32, size + negatives))
         for _ in range(self.config.train_batches):
             idx = rng.integers(0, size + negatives, min(32, size + negatives))
             if recent:  # stored since the change, counted back from the newest
                 idx[:recent] = (self._n - 1 - rng.integers(0, since, recent)) % self.config.buffer_size
-            if transfer:  # stored before the change, counted back from it
-                idx[-transfer:] = (self._since_change - 1 - rng.integers(0, before, transfer)) % len(self._y)
             x, y = self._x[np.minimum(idx, size - 1)], self._y[np.minimum(idx, size - 1)]
             if negatives:  # indices past the buffer draw from the negatives' ring
                 past = idx >= size
                 x[past], y[past] = self._negatives[idx[past] - size], 0.0
-            if transfer:  # the objects that came or went read as in a perception from after the change
-                now = (self._n - 1 - rng.integers(0, since, transfer)) % len(self._y)
-                x[-transfer:, self._changed] = self._x[now][:, self._changed]
             if self.slots is not None:
                 self._drop_slots(x, rng)
             p = self._sgd_step(x, y)
         eps = 1e-9  # the loss of the last minibatch, before its step
         return float(-(y * np.log(p + eps) + (1 - y) * np.log(1 - p + eps)).mean())
-
-    def _transfer_rows(self, since: int, batch: int) -> tuple[int, int]:
-        """Rows of each minibatch that ``context_transfer`` takes from before the last change, and how many
-        stored before it the ring still holds: none before a change, once the ring holds nothing from
-        before it, or once ``min_traces`` successes came since."""
-        if not self.config.context_transfer or self._changed is None or not since \
-                or self.n_traces - self._traces_at_change >= self.config.min_traces:
-            return 0, 0
-        before = self._since_change - max(0, self._n - len(self._y))
-        return (round(self.config.context_transfer * batch), before) if before > 0 else (0, 0)
 
     def _drop_slots(self, x: Array, rng: np.random.Generator) -> None:
         """Make each object of each row of ``x`` (a copy) absent with probability ``slot_dropout``."""

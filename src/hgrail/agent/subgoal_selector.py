@@ -48,13 +48,6 @@ class SubGoalSelectorConfig:
     """SPEC §5.9: counted sub-goal transitions replayed (Dyna-style) after each trial; 0: none."""
     replay_memory: int = 500
     """Most recent counted transitions kept for replay."""
-    skip_failed: bool = False
-    """SPEC §5.9 candidate: within an epoch, a sub-goal whose trial left the flag state unchanged is not
-    chosen again from that state while another one is left to try (off: every trial chooses afresh)."""
-    forget_on_scene_change: bool = False
-    """SPEC §5.9 candidate: once the agent has seen the scene change (the frame at a full reset differs from
-    the last one's), the transitions kept for replay are dropped: they come from a world that is gone, and
-    replaying them keeps a vanished goal's chain valued (off: replay spans the change)."""
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
@@ -109,14 +102,11 @@ class SubGoalSelector:
             self.q[(top, state)] = row = grown
         return row
 
-    def select(self, top: int, state: int, competence: float, rng: np.random.Generator, skip: int = 0) -> int:
-        """The sub-goal to attempt from ``state``, avoiding the goals in the bitmask ``skip`` if any other
-        is left."""
+    def select(self, top: int, state: int, competence: float, rng: np.random.Generator) -> int:
+        """The sub-goal to attempt from ``state``."""
         if self.config.mode == "flat":
             return top
         actions = available(state, self.n_goals)
-        if skip:
-            actions = [k for k in actions if not holds(skip, k)] or actions
         values = self.row(top, state)[actions]
         return actions[sample_softmax(values, self.tau(competence), rng)]
 

@@ -82,12 +82,11 @@ class Run:
                 self.result.events.append(_event(0, "discovery", goal=i, ground_truth=goal.name, detail="given"))
 
     def _slots(self) -> np.ndarray | None:
-        """The env's object slots, for the experts' options that edit objects in a perception."""
+        """The env's object slots (``experts.slot_dropout`` needs them)."""
         slots = getattr(self.env.unwrapped, "perception_slots", None)
-        experts = self.config.agent.experts
-        if slots is None and (experts.slot_dropout or experts.context_transfer):
-            raise ConfigError(f"agent.experts.slot_dropout and context_transfer need objects in the perception; "
-                              f"env {self.scenario.env!r} has no perception_slots: leave them at 0")
+        if slots is None and self.config.agent.experts.slot_dropout:
+            raise ConfigError(f"agent.experts.slot_dropout needs objects in the perception; env "
+                              f"{self.scenario.env!r} has no perception_slots: leave it at 0")
         return slots
 
     def _exact_model(self) -> EnvForwardModel | None:
