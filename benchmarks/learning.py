@@ -26,10 +26,14 @@ THRESHOLD = 0.8
 
 
 def parse_seeds(text: str) -> list[int]:
-    if "-" in text:
-        a, b = text.split("-")
-        return list(range(int(a), int(b) + 1))
-    return [int(s) for s in text.split(",")]
+    """``10-13`` or ``10,12,15``."""
+    try:
+        if "-" in text:
+            a, b = text.split("-")
+            return list(range(int(a), int(b) + 1))
+        return [int(s) for s in text.split(",")]
+    except ValueError:
+        raise ValueError(f"--seeds {text!r}: use a range (10-13) or a list (10,12,15)") from None
 
 
 def one_run(job: tuple[str, str, int, int, tuple[tuple[str, str], ...]]) -> dict:
@@ -117,8 +121,13 @@ def main() -> None:
                         help="agent override without the 'agent.' prefix, e.g. experts.min_traces=2")
     args = parser.parse_args()
     overrides = tuple(tuple(kv.removeprefix("agent.").split("=", 1)) for kv in args.set)
-    apply_overrides(system_config(args.system), dict(overrides))  # a bad key fails here, before any run
-    seeds = parse_seeds(args.seeds)
+    try:  # bad input fails here, in one line, before any run
+        apply_overrides(system_config(args.system), dict(overrides))
+        for sc in args.scenarios:
+            load_scenario(sc)
+        seeds = parse_seeds(args.seeds)
+    except ValueError as error:  # ConfigError, ScenarioError, a malformed --seeds
+        raise SystemExit(f"learning.py: {error}") from None
     jobs = [(sc, args.system, seed, args.epochs, overrides) for sc in args.scenarios for seed in seeds]
     t0 = time.perf_counter()
     with mp.get_context("spawn").Pool(args.jobs) as pool:
