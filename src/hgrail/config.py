@@ -25,6 +25,7 @@ AUTHORS: dict[str, Any] = {
     "experts.label_success_state": False,
     "experts.relabel_radius": 0.0,
     "experts.anti_trace_patience": 1,
+    "experts.explore_after_anti_trace": False,
     "experts.train_batches": 16,
     "experts.hidden": 32,
     "subgoal_selector.learn_all_top_goals": False,

@@ -217,7 +217,7 @@ class HGrailAgent:
         trusted = utility is not None and utility.trusted  # the trace-count gate (SPEC §5.7)
         lookahead = cfg.lookahead and hasattr(self.world_model, "predict_each")
         # in_control stays False in an exploration trial (no sub-goal, no utility) or before the gate.
-        in_control, anti_trace = False, False
+        in_control, stall = False, None  # stall: the perception of an anti-trace
         watch = AntiTrace(cfg.anti_trace_steps, cfg.anti_trace_patience, cfg.anti_trace_min_gain)
         walk = [self.low * 0, 0]  # the Brownian move and the steps it is kept (frozen learning)
         for _ in range(self.config.max_trial_steps):
@@ -248,13 +248,17 @@ class HGrailAgent:
             if self.flags != start:
                 break
             # 3. Anti-trace: in control, and the perception reached stopped raising U_g.
-            anti_trace = watch.update(in_control, lambda: float(utility(self.x[None])[0]))
-            if anti_trace:
-                break
+            if watch.update(in_control, lambda: float(utility(self.x[None])[0])):
+                stall = self.x
+                if not (cfg.explore_after_anti_trace and self.learning):
+                    break
+                trusted = in_control = False  # SPEC §5.9: explore on from the stall
         reached = subgoal is not None and holds(self.flags, subgoal)
         attempt = (1.0 if in_control else 0.5) if reached else 0.0
         if self.learning:
-            self._learn(start, subgoal, top, attempt, trace, moves, anti_trace)
+            if reached and stall is not trace[-1]:
+                stall = None  # the goal was reached after exploring on from the stall: not a dead end
+            self._learn(start, subgoal, top, attempt, trace, moves, stall)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
 
     def _explore(self, candidates: NDArray[np.float64], predicted: NDArray[np.float64], visited: TrialMemory,
@@ -267,10 +271,10 @@ class HGrailAgent:
 
     # ============================================================================================
     def _learn(self, start: int, subgoal: int | None, top: int | None, attempt: float,
-               trace: list[NDArray[np.float64]], moves: list[float], anti_trace: bool) -> None:
+               trace: list[NDArray[np.float64]], moves: list[float], stall: NDArray[np.float64] | None) -> None:
         """Update the experts, competence, the Sub-Goal and Goal Selectors, and the archive."""
         newly = self.flags & ~start
-        self._learn_experts(start, subgoal, newly, trace, moves, anti_trace)
+        self._learn_experts(start, subgoal, newly, trace, moves, stall)
         credited = [(subgoal, attempt)] if subgoal is not None else []
         if self.config.competence.credit_exploration:  # SPEC §5.9: a goal met while not its own expert's 0.5
             credited += [(g, 0.5) for g in range(len(self.grm)) if holds(newly, g) and g != subgoal]
@@ -283,7 +287,7 @@ class HGrailAgent:
         self.state_selector.add(self.flags)
 
     def _learn_experts(self, start: int, subgoal: int | None, newly: int, trace: list[NDArray[np.float64]],
-                       moves: list[float], anti_trace: bool) -> None:
+                       moves: list[float], stall: NDArray[np.float64] | None) -> None:
         """Success traces for every goal that became true; the anti-trace of the sub-goal (SPEC §5.7)."""
         cfg = self.config.experts
         if newly:
@@ -299,9 +303,9 @@ class HGrailAgent:
                 if holds(newly, g):
                     self.utilities[g].add_trace(before, labels)
                     self.utilities[g].train(self.rngs.expert)
-        if anti_trace and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:
+        if stall is not None and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:
             # The perception where U_g stopped growing, from a start where g has been reached before.
-            self.utilities[subgoal].add_negative(trace[-1])
+            self.utilities[subgoal].add_negative(stall)
             self.utilities[subgoal].train(self.rngs.expert)
 
     def _observe(self, obs: dict[str, NDArray], reset: bool = False) -> None:

@@ -52,6 +52,12 @@ class ExpertConfig:
     """Steps in control after which a non-increasing U_g ends the trial."""
     anti_trace_patience: int = 3
     """SPEC §5.9: consecutive non-increasing steps that make an anti-trace (1: the first one, SPEC §5.7)."""
+    explore_after_anti_trace: bool = True
+    """SPEC §5.9 (off in hgrail-authors): while learning, an anti-trace hands the rest of the trial to novelty
+    exploration from where the expert stalled, instead of ending it (SPEC §5.7). The stall is labelled 0
+    unless the goal is reached after it (a 0.5 attempt); frozen tests still end at the anti-trace. An
+    expert stalls a few centimetres from its goal, and the trial that ends there sends the arm to a random
+    start."""
     anti_trace_negatives: bool = True
     """Store the perception reached at an anti-trace with label 0 (SPEC §5.7); off: the anti-trace only
     ends the trial (SPEC §5.9 candidate)."""
