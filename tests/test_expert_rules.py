@@ -58,7 +58,7 @@ def test_success_trace_excludes_the_post_success_state():
     agent, _ = _agent()
     trace = [np.full(agent.n_obs, float(k)) for k in range(20)]
     agent.flags = 0b1  # G1 became true at the last step
-    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, anti_trace=False)
+    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, stall=None)
     u, length = agent.utilities[0], agent.config.experts.trace_length
     assert u.n_traces == 1 and u._n == length
     np.testing.assert_array_equal(u._x[:length, 0], np.arange(20 - 1 - length, 19))  # states 4..18, not 19
@@ -70,7 +70,7 @@ def test_path_labels_count_full_speed_moves():
     agent, _ = _agent(**{"experts.label_by_path": True})
     trace = [np.full(agent.n_obs, float(k)) for k in range(20)]
     agent.flags = 0b1
-    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, anti_trace=False)
+    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, stall=None)
     u, length = agent.utilities[0], agent.config.experts.trace_length
     np.testing.assert_allclose(u._y[:length], 1.0 - 0.5 * np.arange(length)[::-1] / length)
 
@@ -81,3 +81,18 @@ def test_timeout_stores_no_negative():
     agent.competence.reached_from[2].add(agent.flags)
     record = agent.run_trial(env, 2, 2)
     assert record.steps == 5 and u._n == 0
+
+
+def test_exploring_on_after_an_anti_trace_while_learning_only():
+    """explore_after_anti_trace (SPEC §5.9): while learning, the trial goes on from the stall by novelty
+    search and the stall is the one perception labelled 0; a frozen test still ends at the anti-trace."""
+    agent, env = _agent(**{"experts.explore_after_anti_trace": True})
+    u = _constant_utility(agent, 2, traces=10)  # G3 (blue) needs G1: unreachable from the reset
+    agent.competence.reached_from[2].add(agent.flags)
+    stall_step = agent.config.experts.anti_trace_steps + 1
+    record = agent.run_trial(env, 2, 2)
+    assert record.steps > stall_step and record.attempt == 0.0
+    assert u._n == 1 and u._y[0] == 0.0
+    agent._observe(env.reset()[0], reset=True)
+    with agent.frozen(make_rngs(4), agent.candidates):
+        assert agent.run_trial(env, 2, 2).steps == stall_step
