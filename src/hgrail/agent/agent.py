@@ -227,12 +227,8 @@ class HGrailAgent:
             candidates = self.candidates.draw(self.rngs.expert)
             predicted = self.world_model.predict(self.x, candidates)
             if trusted:
-                u = utility(predicted)
-                best = int(u.argmax())
-                if lookahead and u[best] <= utility(self.x[None])[0]:  # stuck: look two steps ahead
-                    second = utility(self.world_model.predict_each(predicted, candidates).reshape(-1, self.n_obs))
-                    best = int(np.maximum(u, second.reshape(len(u), -1).max(axis=1)).argmax())
-                was_in_control, in_control = in_control, bool(u[best] >= cfg.certainty_threshold)
+                best, u_best = self._best_candidate(utility, candidates, predicted, lookahead)
+                was_in_control, in_control = in_control, bool(u_best >= cfg.certainty_threshold)
                 if in_control and not was_in_control:
                     watch.take_control(lambda: float(utility(self.x[None])[0]))
             action = candidates[best] if in_control else self._explore(candidates, predicted, visited, walk)
@@ -256,10 +252,21 @@ class HGrailAgent:
         reached = subgoal is not None and holds(self.flags, subgoal)
         attempt = (1.0 if in_control else 0.5) if reached else 0.0
         if self.learning:
-            if reached and stall is not trace[-1]:
-                stall = None  # the goal was reached after exploring on from the stall: not a dead end
-            self._learn(start, subgoal, top, attempt, trace, moves, stall)
+            dead_end = stall is trace[-1] or not reached  # not reached by exploring on from the stall
+            self._learn(start, subgoal, top, attempt, trace, moves, stall if dead_end else None)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
+
+    def _best_candidate(self, utility: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+                        candidates: NDArray[np.float64], predicted: NDArray[np.float64],
+                        lookahead: bool) -> tuple[int, float]:
+        """The expert's candidate and its U_g: the best predicted perception (SPEC §5.7), or with
+        ``lookahead``, when none beats U_g here, the best two-step continuation (SPEC §5.9 candidate)."""
+        u = utility(predicted)
+        best = int(u.argmax())
+        if lookahead and u[best] <= utility(self.x[None])[0]:  # stuck: look two steps ahead
+            second = utility(self.world_model.predict_each(predicted, candidates).reshape(-1, self.n_obs))
+            best = int(np.maximum(u, second.reshape(len(u), -1).max(axis=1)).argmax())
+        return best, u[best]
 
     def _explore(self, candidates: NDArray[np.float64], predicted: NDArray[np.float64], visited: TrialMemory,
                  walk: list) -> NDArray[np.float64]:
