@@ -85,11 +85,16 @@ def probe_parser(description: str, goal_help: str) -> argparse.ArgumentParser:
     return parser
 
 
-def trained_run(args: argparse.Namespace) -> tuple[Run, int]:
-    """The run of ``args`` trained up to ``--epoch``, and the agent goal mapped to ``--goal``."""
+def probe_run(args: argparse.Namespace) -> Run:
+    """The untrained run of ``args``: scenario, system, seed and ``--set`` overrides."""
     config = ExperimentConfig(scenario=args.scenario, system=args.system, seed=args.seed,
                               agent=system_config(args.system))
-    run = Run(apply_overrides(config, dict(kv.split("=", 1) for kv in args.set)))
+    return Run(apply_overrides(config, dict(kv.split("=", 1) for kv in args.set)))
+
+
+def trained_run(args: argparse.Namespace) -> tuple[Run, int]:
+    """The run of ``args`` trained up to ``--epoch``, and the agent goal mapped to ``--goal``."""
+    run = probe_run(args)
     while run.epoch < args.epoch:
         run.step()
     goal = {gt: a for a, gt in run.result.goal_map.items()}.get(args.goal)

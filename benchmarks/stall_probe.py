@@ -18,10 +18,9 @@ from __future__ import annotations
 import collections
 
 import numpy as np
-from expert_probe import probe_parser  # this folder's helpers (run as a script)
+from expert_probe import probe_parser, probe_run  # this folder's helpers (run as a script)
 
 from hgrail.agent.agent import HGrailAgent
-from hgrail.config import ExperimentConfig, apply_overrides, system_config
 from hgrail.experiment.driver import Run
 
 RINGS = (0.05, 0.12, np.inf)  # metres in the table plane: at the object, near it, elsewhere
@@ -34,8 +33,7 @@ def watch_trials(run: Run, goal: str, name: str, since: int) -> list[tuple]:
     j, n, b = contract.names.index(name), len(contract.names), len(contract.buttons)
 
     def run_trial(agent, env_, subgoal, top):
-        mine = {a: gt for a, gt in run.result.goal_map.items()}.get(subgoal) == goal
-        if not (mine and agent.learning and run.epoch >= since):
+        if not (run.result.goal_map.get(subgoal) == goal and agent.learning and run.epoch >= since):
             return original(agent, env_, subgoal, top)
         lit = "".join(str(int(v)) for v in agent.x[4 * n:4 * n + b])
         seen, step = [agent.x], env_.step
@@ -84,9 +82,7 @@ def main() -> None:
     parser.add_argument("--until", type=int, required=True, help="follow the trials up to this epoch")
     parser.add_argument("--object", required=True, help="object to measure the end effector against")
     args = parser.parse_args()
-    config = ExperimentConfig(scenario=args.scenario, system=args.system, seed=args.seed,
-                              agent=system_config(args.system))
-    run = Run(apply_overrides(config, dict(kv.split("=", 1) for kv in args.set)))
+    run = probe_run(args)
     names = run.env.unwrapped.contract.names
     if args.object not in names:
         raise SystemExit(f"stall_probe.py: no object {args.object!r}; use one of {', '.join(names)}")
