@@ -138,10 +138,11 @@ def test_negatives_live_in_their_own_ring():
 
 
 # SPEC §5.9 candidates that were measured and left off (docs/results/dev/README.md), at their "on" values.
-CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True, "experts.label_by_path": True,
+CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
-              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5}
+              "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
+              "experts.input_gain": 3.0}
 
 
 def _documented_5_9_settings() -> set[str]:

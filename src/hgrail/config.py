@@ -26,6 +26,7 @@ AUTHORS: dict[str, Any] = {
     "experts.relabel_radius": 0.0,
     "experts.anti_trace_patience": 1,
     "experts.explore_after_anti_trace": False,
+    "experts.label_by_path": False,
     "experts.train_batches": 16,
     "experts.hidden": 32,
     "subgoal_selector.learn_all_top_goals": False,

@@ -41,8 +41,8 @@ class ExpertConfig:
     """Success traces U_g must hold before the expert may take control (authors: certainty x 0.05 while <= 3)."""
     trace_length: int = 15
     """Steps before a success that get a label, 1 - k / trace_length."""
-    label_by_path: bool = False
-    """SPEC §5.9 candidate (measured, not adopted): k in the label 1 - k / trace_length counts the path to the
+    label_by_path: bool = True
+    """SPEC §5.9 (off in hgrail-authors): k in the label 1 - k / trace_length counts the path to the
     success in full-speed moves (the sum of the speeds), not the steps, so slow moves next to the goal
     do not spread low labels over the place where the goal is one short move away."""
     label_success_state: bool = True
@@ -69,6 +69,11 @@ class ExpertConfig:
     """Hidden units of the utility MLP (SPEC §5.9: 64, a sharper peak at the goal; hgrail-authors: 32)."""
     learning_rate: float = 0.5
     """SGD step of the utility MLP."""
+    input_gain: float = 1.0
+    """SPEC §5.9 candidate (measured, not adopted: fewer pairs on every development scenario at 3): U_g
+    reads its perception times this factor (1: as given, SPEC §5.7). Positions are in workspace units,
+    where buttons 10 cm apart differ by about 0.15, and U_g forms a plateau around a button; a gain lets
+    the first layer resolve such distances sooner from its random start."""
     train_batches: int = 48
     """Minibatches of 32 per training call (SPEC §5.9: 48, enough to fit each new trace; hgrail-authors: 16)."""
     buffer_size: int = 4000
@@ -112,9 +117,10 @@ class ExpertConfig:
             raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1, "
                              "anti_trace_patience >= 1, min_traces >= 1")
         if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1 \
-                or self.negative_memory < 0 or not 0 <= self.slot_dropout < 1 or not 0 <= self.recent_share <= 1:
+                or self.negative_memory < 0 or not 0 <= self.slot_dropout < 1 or not 0 <= self.recent_share <= 1 \
+                or self.input_gain <= 0:
             raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1, "
-                             "negative_memory >= 0, slot_dropout in [0, 1), recent_share in [0, 1]")
+                             "negative_memory >= 0, slot_dropout in [0, 1), recent_share in [0, 1], input_gain > 0")
 
 
 def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator) -> Array:
@@ -310,6 +316,8 @@ class UtilityModel:
         if not self.trained:
             return np.zeros(len(x))
         h = x @ self.w1
+        if self.config.input_gain != 1.0:
+            h *= self.config.input_gain
         h += self.b1
         z = np.tanh(h, out=h) @ self.w2
         z += self.b2
@@ -403,7 +411,8 @@ class UtilityModel:
 
     def _sgd_step(self, x: Array, y: Array) -> Array:
         """One SGD step; returns the predictions it was computed from."""
-        h = np.tanh(x @ self.w1 + self.b1)
+        gain = self.config.input_gain
+        h = np.tanh(gain * (x @ self.w1) + self.b1)
         p = 1.0 / (1.0 + np.exp(-(h @ self.w2 + self.b2)))
         g = (p - y) / len(y)  # d(BCE)/dz for a sigmoid output
         gh = g[:, None] * self.w2  # the outer product g w2^T
@@ -412,6 +421,7 @@ class UtilityModel:
         self.w2 -= lr * h.T @ g
         self.b2 -= lr * g.sum()
         step = x.T @ gh
+        step *= gain
         if self._active is not None:
             step *= self._active[:, None]  # silent components stay at zero weight
         self.w1 -= lr * step
