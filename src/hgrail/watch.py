@@ -64,8 +64,9 @@ def find_runs(folder: Path) -> list[tuple[str, Path, int]]:
     out = []
     for config, run_dir in tasks:
         key = (config.scenario, config.epochs)
-        total = totals.setdefault(key, config.epochs or load_scenario(config.scenario).epochs)
-        out.append((run_name(folder, run_dir), run_dir, total))
+        if key not in totals:  # each scenario parsed once, not once per run (setdefault would parse every time)
+            totals[key] = config.epochs or load_scenario(config.scenario).epochs
+        out.append((run_name(folder, run_dir), run_dir, totals[key]))
     return out
 
 
