@@ -96,3 +96,17 @@ def test_exploring_on_after_an_anti_trace_while_learning_only():
     agent._observe(env.reset()[0], reset=True)
     with agent.frozen(make_rngs(4), agent.candidates):
         assert agent.run_trial(env, 2, 2).steps == stall_step
+
+
+@pytest.mark.parametrize("on", [False, True])
+def test_other_goal_negative_only_when_the_expert_caused_it(on):
+    """other_goal_negatives: the perception reached is a dead end of the sub-goal when the expert, in
+    control, made another goal true instead; never when it was exploring, or when the goal holds."""
+    agent, _ = _agent(**{"experts.other_goal_negatives": on})
+    start, agent.flags = 0, 0b10  # another goal (G2) became true; the sub-goal G1 does not hold
+    caused = agent._dead_end(start, None, reached=False, in_control=True)
+    assert (caused is agent.x) if on else caused is None
+    assert agent._dead_end(start, None, reached=False, in_control=False) is None  # exploration did it
+    assert agent._dead_end(start, None, reached=True, in_control=True) is None
+    stall = agent.x.copy()
+    assert agent._dead_end(start, stall, reached=False, in_control=False) is stall  # the anti-trace's rule
