@@ -47,10 +47,11 @@ def one_run(job: tuple[str, str, int, int, tuple[tuple[str, str], ...]]) -> dict
 
 
 def phase_stats(run: dict, starts: list[int], n_phases: int) -> tuple[dict, list[float], list[float]]:
-    """Per goal x phase whether 0.8 was reached; the mean at each phase's last evaluation; epochs to
-    recover to 0.8 after each change (NaN if never)."""
+    """Per goal x phase whether 0.8 was reached; the mean at each phase's last evaluation; epochs from
+    each phase's start until the mean is at 0.8 (NaN if never): in phase 0 the first time (SPEC §8's
+    claim 1), after a change the recovery."""
     reached: dict[tuple[str, int], bool] = {}
-    ends, recover = [], []
+    ends, to_high = [], []
     for p in range(n_phases):
         rows = [r for r in run["evaluation"] if starts[p] <= r["epoch"] < starts[p + 1]]
         if not rows:
@@ -60,10 +61,16 @@ def phase_stats(run: dict, starts: list[int], n_phases: int) -> tuple[dict, list
             means.setdefault(r["epoch"], []).append(r["score"])
             reached[(r["goal"], p)] = reached.get((r["goal"], p), False) or r["score"] >= THRESHOLD
         ends.append(float(np.mean(means[max(means)])))
-        if p > 0:
-            hit = [e for e in sorted(means) if np.mean(means[e]) >= THRESHOLD]
-            recover.append(hit[0] - starts[p] if hit else np.nan)
-    return reached, ends, recover
+        hit = [e for e in sorted(means) if np.mean(means[e]) >= THRESHOLD]
+        to_high.append(hit[0] - starts[p] if hit else np.nan)
+    return reached, ends, to_high
+
+
+def _epochs_line(epochs: list[float], what: str) -> str:
+    """``k/n, median m epochs (what: e1, -, e3)`` for epochs that may be NaN (never)."""
+    done = [e for e in epochs if np.isfinite(e)]
+    return (f"{len(done)}/{len(epochs)}" + (f", median {np.median(done):.0f} epochs" if done else "")
+            + f" ({what}: " + ", ".join("-" if np.isnan(e) else f"{e:.0f}" for e in epochs) + ")")
 
 
 def discovery_line(sc, runs: list[dict]) -> str:
@@ -84,25 +91,25 @@ def summarise(scenario: str, epochs: int, runs: list[dict]) -> None:
     starts = scaled_phase_starts(sc, epochs) + [epochs + 1]
     per_goal: dict[tuple[str, int], int] = {}
     ends: list[list[float]] = [[] for _ in sc.phases]
+    first: list[float] = []
     recover: list[float] = []
     for run in runs:
-        reached, run_ends, run_recover = phase_stats(run, starts, len(sc.phases))
+        reached, run_ends, run_to_high = phase_stats(run, starts, len(sc.phases))
         for key, ok in reached.items():
             per_goal[key] = per_goal.get(key, 0) + ok
         for p, v in enumerate(run_ends):
             ends[p].append(v)
-        recover += run_recover
+        first.append(run_to_high[0])
+        recover += run_to_high[1:]
     pairs, hits = len(per_goal) * len(runs), sum(per_goal.values())
     lost = [len(forgetting(run["evaluation"])) for run in runs]
     print(f"\n{scenario}: {len(runs)} seeds, {epochs} epochs, {np.mean([r['cpu'] for r in runs]):.1f} CPU s per run")
     print(f"  goal x phase pairs reaching {THRESHOLD}: {hits}/{pairs} ({hits / max(pairs, 1):.0%})")
     print("  mean at the end of each phase: " + ", ".join(
         f"phase {p}: {np.mean(v):.2f} (seeds {', '.join(f'{x:.2f}' for x in v)})" for p, v in enumerate(ends) if v))
+    print(f"  mean first at {THRESHOLD} in phase 0: " + _epochs_line(first, "per run"))
     if recover:
-        rec = [r for r in recover if np.isfinite(r)]
-        print(f"  back to {THRESHOLD} after a change: {len(rec)}/{len(recover)}"
-              + (f", median {np.median(rec):.0f} epochs" if rec else "")
-              + " (per run and change: " + ", ".join("-" if np.isnan(r) else f"{r:.0f}" for r in recover) + ")")
+        print(f"  back to {THRESHOLD} after a change: " + _epochs_line(recover, "per run and change"))
     print(f"  forgetting (>= 0.9, then < 0.5 twice in the same phase): {sum(lost)} in {len(runs)} runs "
           f"({sum(k > 0 for k in lost)} runs lost a goal they had mastered)")
     order = sorted(per_goal.items(), key=lambda t: (t[0][1], t[0][0]))
