@@ -104,9 +104,10 @@ def test_other_goal_negative_only_when_the_expert_caused_it(on):
     control, made another goal true instead; never when it was exploring, or when the goal holds."""
     agent, _ = _agent(**{"experts.other_goal_negatives": on})
     start, agent.flags = 0, 0b10  # another goal (G2) became true; the sub-goal G1 does not hold
-    caused = agent._dead_end(start, None, reached=False, in_control=True)
-    assert (caused is agent.x) if on else caused is None
-    assert agent._dead_end(start, None, reached=False, in_control=False) is None  # exploration did it
-    assert agent._dead_end(start, None, reached=True, in_control=True) is None
+    trace = [agent.x + 1.0, agent.x]  # the perception before the last move, and the one it reached
+    caused = agent._dead_end(start, None, False, True, trace)
+    assert (caused is trace[0]) if on else caused is None  # the state the wrong move was made from
+    assert agent._dead_end(start, None, False, False, trace) is None  # exploration did it
+    assert agent._dead_end(start, None, True, True, trace) is None
     stall = agent.x.copy()
-    assert agent._dead_end(start, stall, reached=False, in_control=False) is stall  # the anti-trace's rule
+    assert agent._dead_end(start, stall, False, False, trace) is stall  # the anti-trace's rule

@@ -61,9 +61,9 @@ class ExpertConfig:
     start."""
     other_goal_negatives: bool = False
     """SPEC §5.9 candidate (measured, not adopted): when the expert, in control, makes another goal true
-    instead of its own (it presses the neighbouring button), the perception reached is labelled 0 for its
-    U_g, under the same rule as an anti-trace's (0: such a trial only ends, SPEC §5.7). The labels
-    1 - k / 15 leave U_g nearly as high at a neighbour 10 cm away as next to the goal."""
+    instead of its own (it presses the neighbouring button), the perception it made that move from is
+    labelled 0 for its U_g, under the same rule as an anti-trace's (0: such a trial only ends, SPEC §5.7).
+    The labels 1 - k / 15 leave U_g nearly as high at a neighbour 10 cm away as next to the goal."""
     anti_trace_negatives: bool = True
     """Store the perception reached at an anti-trace with label 0 (SPEC §5.7); off: the anti-trace only
     ends the trial (SPEC §5.9 candidate)."""
