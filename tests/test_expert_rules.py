@@ -100,8 +100,9 @@ def test_exploring_on_after_an_anti_trace_while_learning_only():
 
 @pytest.mark.parametrize("on", [False, True])
 def test_other_goal_negative_only_when_the_expert_caused_it(on):
-    """other_goal_negatives: the perception reached is a dead end of the sub-goal when the expert, in
-    control, made another goal true instead; never when it was exploring, or when the goal holds."""
+    """other_goal_negatives: the perception the last move was made from is a dead end of the sub-goal when
+    the expert, in control, made another goal true instead; never when it was exploring, or when the goal
+    holds."""
     agent, _ = _agent(**{"experts.other_goal_negatives": on})
     start, agent.flags = 0, 0b10  # another goal (G2) became true; the sub-goal G1 does not hold
     trace = [agent.x + 1.0, agent.x]  # the perception before the last move, and the one it reached

@@ -417,7 +417,10 @@ class UtilityModel:
     def _sgd_step(self, x: Array, y: Array) -> Array:
         """One SGD step; returns the predictions it was computed from."""
         gain = self.config.input_gain
-        h = np.tanh(gain * (x @ self.w1) + self.b1)
+        h = x @ self.w1
+        if gain != 1.0:  # as in __call__: no extra pass over the batch while the candidate is off
+            h *= gain
+        h = np.tanh(h + self.b1)
         p = 1.0 / (1.0 + np.exp(-(h @ self.w2 + self.b2)))
         g = (p - y) / len(y)  # d(BCE)/dz for a sigmoid output
         gh = g[:, None] * self.w2  # the outer product g w2^T
@@ -426,7 +429,8 @@ class UtilityModel:
         self.w2 -= lr * h.T @ g
         self.b2 -= lr * g.sum()
         step = x.T @ gh
-        step *= gain
+        if gain != 1.0:
+            step *= gain
         if self._active is not None:
             step *= self._active[:, None]  # silent components stay at zero weight
         self.w1 -= lr * step
