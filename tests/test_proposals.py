@@ -142,7 +142,8 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
               "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
               "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
-              "experts.input_gain": 3.0, "experts.other_goal_negatives": True}
+              "experts.input_gain": 3.0, "experts.other_goal_negatives": True,
+              "goal_selector.uncounted_no_gain": True, "subgoal_selector.learn_uncounted": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -177,7 +178,22 @@ def test_each_candidate_left_off_is_live_when_switched_on(key):
         off = dataclasses.replace(config, agent=AgentConfig())
         assert run_experiment(config).epochs != run_experiment(off).epochs
         return
-    assert _epochs(on) != _epochs(AgentConfig())
+    epochs = 120 if key == "goal_selector.uncounted_no_gain" else 40  # needs a top goal out of reach
+    assert _epochs(on, epochs) != _epochs(AgentConfig(), epochs)
+
+
+def test_an_epoch_that_counts_no_attempt_of_its_goal_shows_no_gain():
+    """uncounted_no_gain: the stale ir_g of a buffer the epoch left unchanged is not what q_g learns."""
+    from hgrail.agent.goal_selector import GoalSelector, GoalSelectorConfig
+
+    off = GoalSelector(GoalSelectorConfig(beta=0.5))
+    on = GoalSelector(GoalSelectorConfig(beta=0.5, uncounted_no_gain=True))
+    for selector in (off, on):
+        selector.add_goal()
+        selector.update(0, 0.3, counted=False)
+    assert off.values == [0.15] and on.values == [0.0]
+    on.update(0, 0.3)  # an epoch that counted an attempt: q_g learns ir_g as before
+    assert on.values == [0.15]
 
 
 def test_a_negative_next_to_a_later_success_takes_its_label():

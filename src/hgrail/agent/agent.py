@@ -166,6 +166,7 @@ class HGrailAgent:
             top = self.goal_selector.select(rngs.goal)
         record = EpochRecord(epoch, motivation, top)
         record.temperature = self.subgoal_selector.tau(self.competence.competence(top))
+        counted = self.competence.counted[top]
         while not holds(self.flags, top) and len(record.trials) < cfg.max_trials_per_epoch:
             if record.trials:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
@@ -174,7 +175,7 @@ class HGrailAgent:
             record.trials.append(self.run_trial(env, subgoal, top))
         record.success = holds(self.flags, top)
         if self.learning:
-            self.goal_selector.update(top, self.competence.improvement(top))
+            self.goal_selector.update(top, self.competence.improvement(top), self.competence.counted[top] > counted)
         record.discoveries = self._discoveries
         return record
 
@@ -297,10 +298,13 @@ class HGrailAgent:
         if self.config.competence.credit_exploration:  # SPEC §5.9: a goal met while not its own expert's 0.5
             credited += [(g, 0.5) for g in range(len(self.grm)) if holds(newly, g) and g != subgoal]
         for goal, outcome in credited:
-            if not self.competence.update(goal, start, outcome):
-                continue  # never reached from here: no competence, no Q-update (SPEC §5.3, §5.6)
-            self.subgoal_selector.learn(top if top is not None else goal, start, goal, outcome, self.flags)
-            self.goal_selector.update(goal, self.competence.improvement(goal))
+            # Never reached from here: no competence and no Q-update (SPEC §5.3, §5.6), unless the Sub-Goal
+            # Selector learns such failures too (SPEC §5.9 candidate).
+            counted = self.competence.update(goal, start, outcome)
+            if counted or self.config.subgoal_selector.learn_uncounted:
+                self.subgoal_selector.learn(top if top is not None else goal, start, goal, outcome, self.flags)
+            if counted:
+                self.goal_selector.update(goal, self.competence.improvement(goal))
         self.subgoal_selector.replay(self.rngs.subgoal)
         self.state_selector.add(self.flags)
 

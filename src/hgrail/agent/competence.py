@@ -53,11 +53,14 @@ class Competence:
     config: CompetenceConfig = field(default_factory=CompetenceConfig)
     buffers: list[list[float]] = field(default_factory=list)
     reached_from: list[set[int]] = field(default_factory=list)
+    counted: list[int] = field(default_factory=list)
+    """How many outcomes of each goal have counted so far."""
 
     def add_goal(self) -> None:
         """Start the buffer of a new goal as [0]."""
         self.buffers.append([0.0])
         self.reached_from.append(set())
+        self.counted.append(0)
 
     def counts(self, goal: int, start: int, outcome: float) -> bool:
         """Whether an outcome from ``start`` counts (the "never reached from here" rule)."""
@@ -69,6 +72,7 @@ class Competence:
             return False
         if outcome > 0:
             self.reached_from[goal].add(start)
+        self.counted[goal] += 1
         buffer = self.buffers[goal]
         buffer.append(outcome)
         del buffer[: max(0, len(buffer) - self.config.window)]

@@ -30,6 +30,9 @@ class GoalSelectorConfig:
     """softmax (H-GRAIL) or random (ablation)."""
     initial_value: float = 0.0
     """q of a newly discovered goal."""
+    uncounted_no_gain: bool = False
+    """SPEC §5.9 candidate: an epoch of top goal g in which no attempt of g counted (SPEC §5.3) moves q_g
+    toward 0, not toward ir_g: the buffer did not change, so its ir_g is stale."""
 
     def __post_init__(self) -> None:
         if not 0 < self.beta <= 1 or self.tau <= 0 or self.mode not in get_args(GoalMode):
@@ -53,6 +56,9 @@ class GoalSelector:
             return int(rng.integers(len(self.values)))
         return sample_softmax(self.values, self.config.tau, rng)
 
-    def update(self, goal: int, improvement: float) -> None:
-        """Move q_g toward the goal's current competence improvement."""
+    def update(self, goal: int, improvement: float, counted: bool = True) -> None:
+        """Move q_g toward the goal's current competence improvement (toward 0 with ``uncounted_no_gain``
+        when ``counted`` is False: the epoch added no outcome of g)."""
+        if self.config.uncounted_no_gain and not counted:
+            improvement = 0.0
         self.values[goal] += self.config.beta * (improvement - self.values[goal])
