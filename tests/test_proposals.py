@@ -196,6 +196,26 @@ def test_an_epoch_that_counts_no_attempt_of_its_goal_shows_no_gain():
     assert on.values == [0.15]
 
 
+def test_feasible_only_chooses_among_goals_reached_from_a_subset_of_the_flags():
+    """feasible_only: goal 2, reached only once goals 0 and 1 held, is not tried while goal 1 is false."""
+    import numpy as np
+
+    from hgrail.agent.competence import Competence
+    from hgrail.agent.subgoal_selector import SubGoalSelector
+
+    competence, selector = Competence(), SubGoalSelector()  # feasible_only acts in the agent's call
+    for _ in range(3):
+        competence.add_goal()
+        selector.add_goal()
+    competence.update(0, 0b000, 1.0)
+    competence.update(1, 0b000, 1.0)
+    competence.update(2, 0b011, 1.0)
+    assert competence.feasible(0b001) == 0b011 and competence.feasible(0b011) == 0b111
+    rng = np.random.default_rng(0)
+    assert {selector.select(2, 0b001, 0.0, rng, competence.feasible(0b001)) for _ in range(50)} == {1}
+    assert {selector.select(2, 0b001, 0.0, rng) for _ in range(50)} == {1, 2}
+
+
 def test_a_negative_next_to_a_later_success_takes_its_label():
     """relabel_radius: the goal was reached from there after all; far negatives stay 0."""
     import numpy as np

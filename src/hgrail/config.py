@@ -32,6 +32,7 @@ AUTHORS: dict[str, Any] = {
     "subgoal_selector.learn_all_top_goals": False,
     "subgoal_selector.replay": 0,
     "subgoal_selector.tau_max": 0.6,
+    "subgoal_selector.feasible_only": False,
     "competence.credit_exploration": False,
     "state_selector.depth_weight": 0.0,
 }

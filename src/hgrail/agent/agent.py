@@ -171,8 +171,7 @@ class HGrailAgent:
             if record.trials:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
             # 3. Sub-Goal Selector: which goal to attempt from here; 4. its expert acts.
-            subgoal = self.subgoal_selector.select(top, self.flags, self.competence.competence(top), rngs.subgoal)
-            record.trials.append(self.run_trial(env, subgoal, top))
+            record.trials.append(self.run_trial(env, self._select_subgoal(top), top))
         record.success = holds(self.flags, top)
         if self.learning:
             self.goal_selector.update(top, self.competence.improvement(top), self.competence.counted[top] > counted)
@@ -191,9 +190,7 @@ class HGrailAgent:
             missing = start & ~self.flags & ~given_up
             if missing:  # first return: pursue the lowest missing goal of the start state with the skills
                 goal = lowest_goal(missing)
-                competence = self.competence.competence(goal)
-                subgoal = self.subgoal_selector.select(goal, self.flags, competence, self.rngs.subgoal)
-                trial_record = self.run_trial(env, subgoal, goal)
+                trial_record = self.run_trial(env, self._select_subgoal(goal), goal)
                 record.trials.append(trial_record)
                 if cfg.state_selector.skip_failed_returns and trial_record.end == trial_record.start:
                     given_up |= 1 << goal  # SPEC §5.9: a goal the world may no longer allow
@@ -205,6 +202,13 @@ class HGrailAgent:
             if cfg.use_state_selector:
                 self.state_selector.update(start, len(record.discoveries))
         return record
+
+    def _select_subgoal(self, top: int) -> int:
+        """The Sub-Goal Selector's choice for ``top`` from the current flags (SPEC §5.6); with
+        ``feasible_only``, among the goals reached before from a subset of them (SPEC §5.9)."""
+        allowed = self.competence.feasible(self.flags) if self.config.subgoal_selector.feasible_only else None
+        return self.subgoal_selector.select(top, self.flags, self.competence.competence(top), self.rngs.subgoal,
+                                            allowed)
 
     # ============================================================================================
     def run_trial(self, env: gym.Env, subgoal: int | None, top: int | None) -> TrialRecord:

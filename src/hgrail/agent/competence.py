@@ -78,6 +78,10 @@ class Competence:
         del buffer[: max(0, len(buffer) - self.config.window)]
         return True
 
+    def feasible(self, state: int) -> int:
+        """The goals (bitmask) reached before from a flag state whose true goals all hold in ``state``."""
+        return sum(1 << g for g, starts in enumerate(self.reached_from) if any(s & ~state == 0 for s in starts))
+
     def competence(self, goal: int) -> float:
         """C_g, the mean of the buffer."""
         return float(np.mean(self.buffers[goal]))

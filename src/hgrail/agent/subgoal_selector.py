@@ -48,6 +48,9 @@ class SubGoalSelectorConfig:
     """SPEC §5.9: counted sub-goal transitions replayed (Dyna-style) after each trial; 0: none."""
     replay_memory: int = 500
     """Most recent counted transitions kept for replay."""
+    feasible_only: bool = True
+    """SPEC §5.9: choose among the goals reached before from a flag state whose true goals all hold
+    now (preconditions only ask for goals to hold), when there is any."""
     learn_uncounted: bool = False
     """SPEC §5.9 candidate: a failure from a flag state the sub-goal was never reached from (not counted
     by SPEC §5.3) still updates Q, so the selector learns not to spend trials on it there."""
@@ -105,11 +108,15 @@ class SubGoalSelector:
             self.q[(top, state)] = row = grown
         return row
 
-    def select(self, top: int, state: int, competence: float, rng: np.random.Generator) -> int:
-        """The sub-goal to attempt from ``state``."""
+    def select(self, top: int, state: int, competence: float, rng: np.random.Generator,
+               allowed: int | None = None) -> int:
+        """The sub-goal to attempt from ``state``; with ``allowed`` (a goal bitmask), among those of the
+        available goals it holds, if any."""
         if self.config.mode == "flat":
             return top
         actions = available(state, self.n_goals)
+        if allowed is not None:
+            actions = [k for k in actions if holds(allowed, k)] or actions
         values = self.row(top, state)[actions]
         return actions[sample_softmax(values, self.tau(competence), rng)]
 
