@@ -7,7 +7,8 @@ Actions in a state are the known goals not achieved there, the top goal included
 After each trial: ``Q_g[s, k] += alpha (r + gamma max_k' Q_g[s', k'] - Q_g[s, k])`` with
 ``r = [top goal achieved] * attempt``; no bootstrap once the top goal holds. Selection is a softmax
 whose temperature follows the top goal's competence (ICDL 2022, self-regulated exploration):
-``tau = tau_min + (1 - C_g)(tau_max - tau_min)``.
+``tau = tau_min + (1 - C_g)(tau_max - tau_min)``. With ``feasible_only`` (SPEC §5.9) the agent passes the
+goals reached before from a subset of the current flags, and the draw is among those.
 """
 
 from __future__ import annotations
