@@ -76,7 +76,7 @@ def test_a_competence_epoch_calls_the_components_in_paper_order():
         "motivation.select",  # 1. discovery or competence
         "goal.select",  # 2. the top goal
         "competence.competence", "subgoal.tau",  # its temperature, recorded
-        "competence.competence", "subgoal.select",  # 3. the sub-goal from here
+        "competence.feasible", "competence.competence", "subgoal.select",  # 3. the sub-goal from here
         "candidates.draw", "world_model.predict", "env.step", "world_model.learn",  # 4. its expert acts
         "competence.update", "subgoal.learn", "competence.improvement", "goal.update",  # the trial's outcome
         "subgoal.replay", "state.add",

@@ -166,7 +166,7 @@ class HGrailAgent:
             top = self.goal_selector.select(rngs.goal)
         record = EpochRecord(epoch, motivation, top)
         record.temperature = self.subgoal_selector.tau(self.competence.competence(top))
-        counted = self.competence.counted[top]
+        counted = self._counted(top)
         while not holds(self.flags, top) and len(record.trials) < cfg.max_trials_per_epoch:
             if record.trials:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
@@ -174,7 +174,7 @@ class HGrailAgent:
             record.trials.append(self.run_trial(env, self._select_subgoal(top), top))
         record.success = holds(self.flags, top)
         if self.learning:
-            self.goal_selector.update(top, self.competence.improvement(top), self.competence.counted[top] > counted)
+            self.goal_selector.update(top, self.competence.improvement(top), self._counted(top) > counted)
         record.discoveries = self._discoveries
         return record
 
@@ -202,6 +202,11 @@ class HGrailAgent:
             if cfg.use_state_selector:
                 self.state_selector.update(start, len(record.discoveries))
         return record
+
+    def _counted(self, goal: int) -> int:
+        """The outcomes of ``goal`` counted so far (SPEC §5.3), for ``goal_selector.uncounted_no_gain``
+        (SPEC §5.9 candidate); 0 while it is off."""
+        return self.competence.counted[goal] if self.config.goal_selector.uncounted_no_gain else 0
 
     def _select_subgoal(self, top: int) -> int:
         """The Sub-Goal Selector's choice for ``top`` from the current flags (SPEC §5.6); with
