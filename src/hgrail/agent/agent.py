@@ -211,7 +211,10 @@ class HGrailAgent:
     def _select_subgoal(self, top: int) -> int:
         """The Sub-Goal Selector's choice for ``top`` from the current flags (SPEC §5.6); with
         ``feasible_only``, among the goals reached before from a subset of them (SPEC §5.9)."""
-        allowed = self.competence.feasible(self.flags) if self.config.subgoal_selector.feasible_only else None
+        cfg = self.config.subgoal_selector
+        allowed = None
+        if cfg.feasible_only:
+            allowed = self.competence.feasible(self.flags) | (1 << top if cfg.feasible_keeps_top else 0)
         return self.subgoal_selector.select(top, self.flags, self.competence.competence(top), self.rngs.subgoal,
                                             allowed)
 

@@ -52,6 +52,9 @@ class SubGoalSelectorConfig:
     feasible_only: bool = True
     """SPEC §5.9: choose among the goals reached before from a flag state whose true goals all hold
     now (preconditions only ask for goals to hold), when there is any."""
+    feasible_keeps_top: bool = False
+    """SPEC §5.9 candidate: with ``feasible_only``, the top goal itself stays among the choices ("try it
+    directly", SPEC §5.6) wherever it was never reached from."""
     learn_uncounted: bool = False
     """SPEC §5.9 candidate: a failure from a flag state the sub-goal was never reached from (not counted
     by SPEC §5.3) still updates Q, so the selector learns not to spend trials on it there."""
