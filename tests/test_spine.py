@@ -60,7 +60,7 @@ def spine(motivation: str) -> tuple[HGrailAgent, list[str]]:
     agent.motivation_selector = Fake("motivation", log, select=motivation)
     agent.goal_selector = Fake("goal", log, select=0)
     agent.subgoal_selector = Fake("subgoal", log, select=0, tau=0.1)
-    agent.competence = Fake("competence", log, competence=0.0, improvement=0.0, update=True)
+    agent.competence = Fake("competence", log, competence=0.0, improvement=0.0, update=True, feasible=0)
     agent.state_selector = Fake("state", log, select=0)
     agent.candidates = Fake("candidates", log, draw=np.zeros((5, 2)))
     agent.world_model = Fake("world_model", log, predict=lambda x, a: np.zeros((len(a), N_OBS)))
