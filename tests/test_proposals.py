@@ -144,7 +144,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
               "experts.input_gain": 3.0, "experts.other_goal_negatives": True,
               "goal_selector.uncounted_no_gain": True, "subgoal_selector.learn_uncounted": True,
-              "subgoal_selector.feasible_keeps_top": True}
+              "subgoal_selector.feasible_keeps_top": True, "subgoal_selector.feasible_explore": 0.1}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -215,6 +215,31 @@ def test_feasible_only_chooses_among_goals_reached_from_a_subset_of_the_flags():
     rng = np.random.default_rng(0)
     assert {selector.select(2, 0b001, 0.0, rng, competence.feasible(0b001)) for _ in range(50)} == {1}
     assert {selector.select(2, 0b001, 0.0, rng) for _ in range(50)} == {1, 2}
+
+
+def test_feasible_explore_draws_past_the_mask_at_its_rate():
+    """feasible_explore: at 0 the agent never tries goal 2 before goal 1 holds; at 1 it ignores the mask."""
+    import gymnasium as gym
+    import numpy as np
+
+    from hgrail.agent.agent import HGrailAgent
+    from hgrail.agent.subgoal_selector import SubGoalSelectorConfig
+    from hgrail.seeding import make_rngs
+
+    spaces = gym.spaces.Dict({"perception": gym.spaces.Box(-1, 1, (3,)),
+                              "image": gym.spaces.Box(0, 255, (4, 4, 3), np.uint8)})
+    choices = {}
+    for rate in (0.0, 1.0):
+        config = AgentConfig(subgoal_selector=SubGoalSelectorConfig(feasible_explore=rate))
+        agent = HGrailAgent(config, spaces, gym.spaces.Box(-1, 1, (2,)), make_rngs(0))
+        for _ in range(3):
+            agent.competence.add_goal()
+            agent.subgoal_selector.add_goal()
+        for goal, start in ((0, 0b000), (1, 0b000), (2, 0b011)):
+            agent.competence.update(goal, start, 1.0)
+        agent.flags = 0b001
+        choices[rate] = {agent._select_subgoal(2) for _ in range(50)}
+    assert choices == {0.0: {1}, 1.0: {1, 2}}
 
 
 def test_a_negative_next_to_a_later_success_takes_its_label():

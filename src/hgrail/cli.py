@@ -89,6 +89,7 @@ def _build_parser() -> argparse.ArgumentParser:
     ref.add_argument("--seeds", default="3", help="seeds: a count '3', a range '0-4' or a list '0,3'")
     ref.add_argument("--epochs", type=int, default=None, help="run length (default 3000, the scenario's)")
     ref.add_argument("--systems", default="icdl2022,hgrail", help="our systems to compare (default both)")
+    ref.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (repeatable)")
     ref.add_argument("--jobs", type=int, default=None)
     ref.add_argument("--checkpoint-every", type=int, default=50)
     watch = sub.add_parser("watch", help="one line per run of a run, experiment or sweep folder, while it runs")
@@ -453,7 +454,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _compare_reference(args: argparse.Namespace) -> int:
-    plan = _plan("icdl2022-reach", args.systems, _parse_seeds(args.seeds), args.epochs, [])
+    plan = _plan("icdl2022-reach", args.systems, _parse_seeds(args.seeds), args.epochs, args.set)
     _execute(args, plan, report=False)
     try:
         from .report.compare import compare

@@ -213,7 +213,7 @@ class HGrailAgent:
         ``feasible_only``, among the goals reached before from a subset of them (SPEC §5.9)."""
         cfg = self.config.subgoal_selector
         allowed = None
-        if cfg.feasible_only:
+        if cfg.feasible_only and not (cfg.feasible_explore and self.rngs.subgoal.random() < cfg.feasible_explore):
             allowed = self.competence.feasible(self.flags) | (1 << top if cfg.feasible_keeps_top else 0)
         return self.subgoal_selector.select(top, self.flags, self.competence.competence(top), self.rngs.subgoal,
                                             allowed)

@@ -55,6 +55,10 @@ class SubGoalSelectorConfig:
     feasible_keeps_top: bool = False
     """SPEC §5.9 candidate: with ``feasible_only``, the top goal itself stays among the choices ("try it
     directly", SPEC §5.6) wherever it was never reached from."""
+    feasible_explore: float = 0.0
+    """SPEC §5.9 candidate: with ``feasible_only``, the probability that a draw ignores the mask, so that
+    starts a change made possible (or a negated precondition allows) are still tried without exploration
+    trials."""
     learn_uncounted: bool = False
     """SPEC §5.9 candidate: a failure from a flag state the sub-goal was never reached from (not counted
     by SPEC §5.3) still updates Q, so the selector learns not to spend trials on it there."""
@@ -64,6 +68,8 @@ class SubGoalSelectorConfig:
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
         if self.replay < 0 or self.replay_memory < 1:
             raise ValueError("subgoal_selector: replay >= 0 and replay_memory >= 1")
+        if not 0 <= self.feasible_explore <= 1:
+            raise ValueError("subgoal_selector: feasible_explore in [0, 1]")
         if not 0 < self.tau_min <= self.tau_max or self.tau_fixed <= 0:
             raise ValueError("subgoal_selector: need 0 < tau_min <= tau_max and tau_fixed > 0")
 
