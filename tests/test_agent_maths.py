@@ -290,6 +290,19 @@ def test_state_selector_prefers_deeper_states_with_depth_weight():
     assert ss.n_chosen[1] > 2 * ss.n_chosen[0]  # with depth_weight 0 the two stay within 40 of each other
 
 
+def test_failed_returns_push_a_state_away_until_it_is_reached_again():
+    """failed_return_decay: two failed returns to 0b11 halve its weight twice; reaching it restores it."""
+    ss = StateSelector(StateSelectorConfig(depth_weight=0.0, failed_return_decay=0.5))
+    ss.add(0b11)
+    ss.update(0b11, 0, returned=False)
+    ss.update(0b11, 0, returned=False)
+    ss.update(0, 0)  # a return that got there
+    assert ss.n_failed == [0, 2]
+    assert state_weights(ss.n_disc, ss.n_chosen, n_failed=ss.n_failed, decay=0.5).tolist() == [1.0, 0.25]
+    ss.add(0b11)
+    assert ss.n_failed == [0, 0]
+
+
 def test_temperature_formula():
     assert temperature(0.0, 0.01, 0.6) == pytest.approx(0.6)
     assert temperature(1.0, 0.01, 0.6) == pytest.approx(0.01)

@@ -144,7 +144,8 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
               "experts.input_gain": 3.0, "experts.other_goal_negatives": True,
               "goal_selector.uncounted_no_gain": True, "subgoal_selector.learn_uncounted": True,
-              "subgoal_selector.feasible_keeps_top": True, "subgoal_selector.feasible_explore": 0.1}
+              "subgoal_selector.feasible_keeps_top": True, "subgoal_selector.feasible_explore": 0.1,
+              "state_selector.failed_return_decay": 0.5}
 
 
 def _documented_5_9_settings() -> set[str]:

@@ -184,6 +184,7 @@ class HGrailAgent:
         start = self.state_selector.select(self.rngs.state) if cfg.use_state_selector else 0
         record = EpochRecord(epoch, DISCOVERY, None, start_state=start)
         given_up = 0  # goals of the start state the return stopped pursuing
+        returned = False  # whether a trial was left to explore from there
         for trial in range(cfg.max_trials_per_epoch):
             if trial:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
@@ -195,12 +196,13 @@ class HGrailAgent:
                 if cfg.state_selector.skip_failed_returns and trial_record.end == trial_record.start:
                     given_up |= 1 << goal  # SPEC §5.9: a goal the world may no longer allow
             else:  # then explore
+                returned = True
                 record.trials.append(self.run_trial(env, None, None))
         record.discoveries = self._discoveries
         if self.learning:
             self.motivation_selector.update(len(record.discoveries))
             if cfg.use_state_selector:
-                self.state_selector.update(start, len(record.discoveries))
+                self.state_selector.update(start, len(record.discoveries), returned)
         return record
 
     def _counted(self, goal: int) -> int:

@@ -30,14 +30,21 @@ class StateSelectorConfig:
     (off: SPEC §5.8, the lowest missing goal is pursued until the epoch ends, which after a change can
     spend every trial on a goal that has become impossible)."""
 
+    failed_return_decay: float = 1.0
+    """SPEC §5.9 candidate: a state's weight is multiplied by this for every discovery epoch that chose it
+    and ended before the return got there (none left to explore), since the state was last reached; 1:
+    off. After a change, the states holding a goal the world no longer allows stop drawing the epochs."""
+
     def __post_init__(self) -> None:
         if self.depth_weight < 0:
             raise ValueError(f"state_selector.depth_weight must be >= 0, got {self.depth_weight}")
+        if not 0 < self.failed_return_decay <= 1:
+            raise ValueError(f"state_selector.failed_return_decay must be in (0, 1], got {self.failed_return_decay}")
 
 
 def state_weights(n_disc: list[int], n_chosen: list[int], depth: list[int] | None = None,
-                  depth_weight: float = 0.0) -> np.ndarray:
-    """Unnormalised weights ``(n_disc + 1) (1 + depth) ** depth_weight / sqrt(1 + n_chosen)``.
+                  depth_weight: float = 0.0, n_failed: list[int] | None = None, decay: float = 1.0) -> np.ndarray:
+    """Unnormalised weights ``(n_disc + 1) (1 + depth) ** depth_weight decay ** n_failed / sqrt(1 + n_chosen)``.
 
     Examples
     --------
@@ -49,6 +56,8 @@ def state_weights(n_disc: list[int], n_chosen: list[int], depth: list[int] | Non
     w = (np.asarray(n_disc, float) + 1.0) / np.sqrt(1.0 + np.asarray(n_chosen, float))
     if depth_weight:
         w *= (1.0 + np.asarray(depth, float)) ** depth_weight
+    if decay != 1.0:
+        w *= decay ** np.asarray(n_failed, float)
     return w
 
 
@@ -60,21 +69,30 @@ class StateSelector:
     states: list[int] = field(default_factory=lambda: [0])
     n_disc: list[int] = field(default_factory=lambda: [0])
     n_chosen: list[int] = field(default_factory=lambda: [0])
+    n_failed: list[int] = field(default_factory=lambda: [0])
+    """Failed returns to each state since it was last reached (``failed_return_decay``)."""
 
     def add(self, state: int) -> None:
-        """Archive a reached state (once)."""
+        """Archive a reached state (once); it is reachable again."""
         if state not in self.states:
             self.states.append(state)
             self.n_disc.append(0)
             self.n_chosen.append(0)
+            self.n_failed.append(0)
+        elif self.config.failed_return_decay != 1.0:
+            self.n_failed[self.states.index(state)] = 0
 
     def select(self, rng: np.random.Generator) -> int:
         """A start state for a discovery epoch."""
-        w = state_weights(self.n_disc, self.n_chosen, [s.bit_count() for s in self.states], self.config.depth_weight)
+        c = self.config
+        w = state_weights(self.n_disc, self.n_chosen, [s.bit_count() for s in self.states], c.depth_weight,
+                          self.n_failed, c.failed_return_decay)
         i = draw(w, rng)
         self.n_chosen[i] += 1
         return self.states[i]
 
-    def update(self, state: int, discovered: int) -> None:
-        """Credit ``state`` with the goals discovered after starting from it."""
-        self.n_disc[self.states.index(state)] += discovered
+    def update(self, state: int, discovered: int, returned: bool = True) -> None:
+        """Credit ``state`` with the goals discovered after starting from it; count a failed return."""
+        i = self.states.index(state)
+        self.n_disc[i] += discovered
+        self.n_failed[i] += not returned
