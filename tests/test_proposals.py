@@ -44,13 +44,20 @@ def _epochs(agent, epochs=40):
     return run_experiment(config).epochs
 
 
+# A mechanism that refines another one acts only with it.
+REFINES = {"subgoal_selector.feasible_explore": "subgoal_selector.feasible_only"}
+
+
 @pytest.mark.parametrize("key", list(AUTHORS))
 def test_each_mechanism_alone_changes_what_the_agent_does(key):
-    """Switched on alone over hgrail-authors, through the whole agent: the run is different."""
-    authors = system_config("hgrail-authors")
-    alone = apply_overrides(authors, {key: _get(AgentConfig(), key)})
+    """Switched on alone over hgrail-authors (with the one it refines), through the whole agent: the run
+    is different."""
+    base = system_config("hgrail-authors")
+    if key in REFINES:
+        base = apply_overrides(base, {REFINES[key]: _get(AgentConfig(), REFINES[key])})
+    alone = apply_overrides(base, {key: _get(AgentConfig(), key)})
     epochs = 120 if key == "experts.relabel_radius" else 40  # needs negatives, then a success next to one
-    assert _epochs(alone, epochs) != _epochs(authors, epochs)
+    assert _epochs(alone, epochs) != _epochs(base, epochs)
 
 
 def test_initial_goal_value():
@@ -144,7 +151,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
               "experts.input_gain": 3.0, "experts.other_goal_negatives": True,
               "goal_selector.uncounted_no_gain": True, "subgoal_selector.learn_uncounted": True,
-              "subgoal_selector.feasible_keeps_top": True, "subgoal_selector.feasible_explore": 0.1,
+              "subgoal_selector.feasible_keeps_top": True,
               "state_selector.failed_return_decay": 0.5}
 
 

@@ -33,6 +33,7 @@ AUTHORS: dict[str, Any] = {
     "subgoal_selector.replay": 0,
     "subgoal_selector.tau_max": 0.6,
     "subgoal_selector.feasible_only": False,
+    "subgoal_selector.feasible_explore": 0.0,
     "competence.credit_exploration": False,
     "state_selector.depth_weight": 0.0,
 }

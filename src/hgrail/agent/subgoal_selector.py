@@ -55,10 +55,10 @@ class SubGoalSelectorConfig:
     feasible_keeps_top: bool = False
     """SPEC §5.9 candidate: with ``feasible_only``, the top goal itself stays among the choices ("try it
     directly", SPEC §5.6) wherever it was never reached from."""
-    feasible_explore: float = 0.0
-    """SPEC §5.9 candidate: with ``feasible_only``, the probability that a draw ignores the mask, so that
-    starts a change made possible (or a negated precondition allows) are still tried without exploration
-    trials."""
+    feasible_explore: float = 0.1
+    """SPEC §5.9: with ``feasible_only``, the probability that a draw ignores the mask, so that starts a
+    change made possible (or that a negated precondition allows) are still tried, also where there are
+    no exploration trials to find them (0: the mask always holds)."""
     learn_uncounted: bool = False
     """SPEC §5.9 candidate: a failure from a flag state the sub-goal was never reached from (not counted
     by SPEC §5.3) still updates Q, so the selector learns not to spend trials on it there."""
