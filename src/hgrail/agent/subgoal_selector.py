@@ -51,7 +51,7 @@ class SubGoalSelectorConfig:
     """Most recent counted transitions kept for replay."""
     feasible_only: bool = True
     """SPEC §5.9: choose among the goals reached before from a flag state whose true goals all hold
-    now (preconditions only ask for goals to hold), when there is any."""
+    now (a precondition without negation only asks for goals to hold), when there is any."""
     feasible_keeps_top: bool = False
     """SPEC §5.9 candidate: with ``feasible_only``, the top goal itself stays among the choices ("try it
     directly", SPEC §5.6) wherever it was never reached from."""
