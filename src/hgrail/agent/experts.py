@@ -15,7 +15,7 @@ All maths is plain numpy: tiny MLPs are 4-7x faster per call in numpy than in to
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -384,12 +384,11 @@ class UtilityModel:
             self._silence_unseen()
         negatives = min(self._n_negatives, len(self._negatives))
         since = 0 if self._since_change is None else min(self._n - self._since_change, size)
-        recent = round(self.config.recent_share * min(32, size + negatives)) if since else 0
-        for _ in range(self.config.train_batches):
-            idx = rng.integers(0, size + negatives, min(32, size + negatives))
-            if recent:  # stored since the change, counted back from the newest
-                idx[:recent] = (self._n - 1 - rng.integers(0, since, recent)) % self.config.buffer_size
-            x, y = self._x[np.minimum(idx, size - 1)], self._y[np.minimum(idx, size - 1)]
+        batch = min(32, size + negatives)
+        recent = round(self.config.recent_share * batch) if since else 0
+        for idx in self._batch_indices(rng, size + negatives, batch, since, recent):
+            rows = np.minimum(idx, size - 1)
+            x, y = self._x[rows], self._y[rows]
             if negatives:  # indices past the buffer draw from the negatives' ring
                 past = idx >= size
                 x[past], y[past] = self._negatives[idx[past] - size], 0.0
@@ -398,6 +397,20 @@ class UtilityModel:
             p = self._sgd_step(x, y)
         eps = 1e-9  # the loss of the last minibatch, before its step
         return float(-(y * np.log(p + eps) + (1 - y) * np.log(1 - p + eps)).mean())
+
+    def _batch_indices(self, rng: np.random.Generator, n: int, batch: int, since: int,
+                       recent: int) -> Iterator[Array]:
+        """The sample indices (of ``n``) of each training minibatch, drawn when the minibatch is due."""
+        if not recent and self.slots is None:
+            # Nothing else draws between the minibatches: one call gives the same numbers as one call per
+            # minibatch (the generator's stream does not depend on how it is split), at a fraction of the cost.
+            yield from rng.integers(0, n, (self.config.train_batches, batch))
+            return
+        for _ in range(self.config.train_batches):
+            idx = rng.integers(0, n, batch)
+            if recent:  # stored since the change, counted back from the newest
+                idx[:recent] = (self._n - 1 - rng.integers(0, since, recent)) % self.config.buffer_size
+            yield idx
 
     def _drop_slots(self, x: Array, rng: np.random.Generator) -> None:
         """Make each object of each row of ``x`` (a copy) absent with probability ``slot_dropout``."""
