@@ -238,7 +238,8 @@ class HGrailAgent:
                 visited.add(self.x)
             # 1. Act: the expert's best candidate, or the most novel one (Brownian when frozen).
             candidates = self.candidates.draw(self.rngs.expert)
-            predicted = self.world_model.predict(self.x, candidates)
+            # The predictions serve U_g and novelty search; a frozen expert without trust moves at random.
+            predicted = self.world_model.predict(self.x, candidates) if trusted or self.learning else None
             if trusted:
                 best, u_best = self._best_candidate(utility, candidates, predicted, lookahead)
                 was_in_control, in_control = in_control, bool(u_best >= cfg.certainty_threshold)
@@ -292,10 +293,11 @@ class HGrailAgent:
             best = int(np.maximum(u, second.reshape(len(u), -1).max(axis=1)).argmax())
         return best, u[best]
 
-    def _explore(self, candidates: NDArray[np.float64], predicted: NDArray[np.float64], visited: TrialMemory,
-                 walk: list) -> NDArray[np.float64]:
+    def _explore(self, candidates: NDArray[np.float64], predicted: NDArray[np.float64] | None,
+                 visited: TrialMemory, walk: list) -> NDArray[np.float64]:
         """Intrinsic move: the most novel candidate while learning, a Brownian move when frozen (SPEC §5.7)."""
         if self.learning:
+            assert predicted is not None  # always predicted while learning
             return candidates[int(visited.novelty(predicted).argmax())]
         walk[0], walk[1] = brownian(walk[0], walk[1], self.low, self.high, self.rngs.expert)
         return walk[0]
