@@ -35,7 +35,9 @@ class GoalMatchingConfig:
 def mismatch(frame: NDArray[np.uint8], goal: GoalRepresentation) -> float:
     """Mean absolute colour difference between ``frame`` and the goal, inside the goal's mask."""
     seen = frame.reshape(-1, frame.shape[-1])[goal.index].astype(np.int16)
-    return float(np.abs(seen - goal.pixels).mean())
+    diff = np.abs(seen - goal.pixels)
+    # The sum of integers is exact, so this is the float of diff.mean(), at a fraction of its overhead.
+    return float(diff.sum() / diff.size)
 
 
 def is_achieved(frame: NDArray[np.uint8], goal: GoalRepresentation, config: GoalMatchingConfig) -> bool:
