@@ -10,6 +10,7 @@ The agent sees only observations and actions (``perception``, ``image``): never 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -254,7 +255,7 @@ class HGrailAgent:
             if self.learning:
                 self.world_model.learn(x_before, action, self.x)
             trace.append(self.x)
-            moves.append(min(float(np.sqrt(action @ action)), 1.0) if action.size > 1 else 1.0)
+            moves.append(min(math.sqrt(action @ action), 1.0) if action.size > 1 else 1.0)  # math: no ufunc call
             if self.flags != start:
                 break
             # 3. Anti-trace: in control, and the perception reached stopped raising U_g.
