@@ -106,6 +106,12 @@ def test_run_bad_input_is_one_line_exit_2(capsys, tmp_path, argv, needle):
     assert code == 2 and err.count("\n") == 1 and needle in err and not out.exists()
 
 
+def test_compare_reference_bad_override_is_one_line_exit_2(capsys, tmp_path):
+    out = tmp_path / "cmp"
+    code, _, err = run(capsys, "compare-reference", "--out", str(out), "--set", "agent.bogus=1")
+    assert code == 2 and err.count("\n") == 1 and "unknown setting 'bogus'" in err and not out.exists()
+
+
 def test_run_writes_the_run_folder_and_refuses_to_overwrite(capsys, tmp_path):
     out = tmp_path / "run"
     code, text, _ = run(capsys, "run", "--epochs", "10", "--set", "eval_every=5", "--set", "eval_epochs=1",
