@@ -106,9 +106,34 @@ def test_other_goal_negative_only_when_the_expert_caused_it(on):
     agent, _ = _agent(**{"experts.other_goal_negatives": on})
     start, agent.flags = 0, 0b10  # another goal (G2) became true; the sub-goal G1 does not hold
     trace = [agent.x + 1.0, agent.x]  # the perception before the last move, and the one it reached
-    caused = agent._dead_end(start, None, False, True, trace)
+    caused = agent._dead_end(0, start, None, False, True, trace)
     assert (caused is trace[0]) if on else caused is None  # the state the wrong move was made from
-    assert agent._dead_end(start, None, False, False, trace) is None  # exploration did it
-    assert agent._dead_end(start, None, True, True, trace) is None
+    assert agent._dead_end(0, start, None, False, False, trace) is None  # exploration did it
+    assert agent._dead_end(0, start, None, True, True, trace) is None
     stall = agent.x.copy()
-    assert agent._dead_end(start, stall, False, False, trace) is stall  # the anti-trace's rule
+    assert agent._dead_end(0, start, stall, False, False, trace) is stall  # the anti-trace's rule
+
+
+@pytest.mark.parametrize("on", [False, True])
+def test_explored_stall_is_a_dead_end_only_beyond_the_success_trace(on):
+    """explored_stall_negatives: a stall the goal was reached after by exploring on is labelled 0 when it lies
+    before the success trace's states, never when the trace covers it."""
+    agent, _ = _agent(**{"experts.explored_stall_negatives": on})
+    length = agent.config.experts.trace_length
+    trace = [agent.x + float(k) for k in range(length + 5)]
+    agent.flags = 0b1  # the sub-goal G1 was reached by exploring on from the stall
+    far, near = trace[2], trace[-3]
+    assert (agent._dead_end(0, 0, far, True, False, trace) is far) == on
+    assert agent._dead_end(0, 0, near, True, False, trace) is None
+    assert agent._dead_end(0, 0, far, False, False, trace) is far  # not reached: the anti-trace's rule
+
+
+def test_other_goal_dead_end_only_where_the_goal_was_never_reached_from():
+    """other_goal_dead_ends: the wrong goal's negative only when the sub-goal was never reached from the flags
+    it left (the cylinder in the wrong box), not where it has been reached from before."""
+    agent, _ = _agent(**{"experts.other_goal_dead_ends": True})
+    start, agent.flags = 0, 0b10  # G2 came true instead of the sub-goal G1
+    trace = [agent.x + 1.0, agent.x]
+    assert agent._dead_end(0, start, None, False, True, trace) is trace[0]
+    agent.competence.reached_from[0].add(0b10)  # G1 has been reached from there before
+    assert agent._dead_end(0, start, None, False, True, trace) is None

@@ -152,7 +152,8 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.input_gain": 3.0, "experts.other_goal_negatives": True,
               "goal_selector.uncounted_no_gain": True, "subgoal_selector.learn_uncounted": True,
               "subgoal_selector.feasible_keeps_top": True,
-              "state_selector.failed_return_decay": 0.5}
+              "state_selector.failed_return_decay": 0.5, "experts.explored_stall_negatives": True,
+              "experts.other_goal_dead_ends": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -177,7 +178,12 @@ def test_every_5_9_setting_is_tested_alone():
     assert documented == set(AUTHORS) | set(CANDIDATES)
 
 
-@pytest.mark.parametrize("key", list(CANDIDATES))
+# Rules of the dead-end choice that wait for events a short run does not meet (none in 200 epochs): their own
+# tests in test_expert_rules.py drive HGrailAgent._dead_end directly.
+DEAD_END_RULES = {"experts.explored_stall_negatives", "experts.other_goal_dead_ends"}
+
+
+@pytest.mark.parametrize("key", [k for k in CANDIDATES if k not in DEAD_END_RULES])
 def test_each_candidate_left_off_is_live_when_switched_on(key):
     assert _get(AgentConfig(), key) != CANDIDATES[key]
     on = apply_overrides(AgentConfig(), {key: CANDIDATES[key]})

@@ -269,18 +269,25 @@ class HGrailAgent:
         reached = subgoal is not None and holds(self.flags, subgoal)
         attempt = (1.0 if in_control else 0.5) if reached else 0.0
         if self.learning:
-            dead_end = self._dead_end(start, stall, reached, in_control, trace)
+            dead_end = self._dead_end(subgoal, start, stall, reached, in_control, trace)
             self._learn(start, subgoal, top, attempt, trace, moves, dead_end)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
 
-    def _dead_end(self, start: int, stall: NDArray[np.float64] | None, reached: bool, in_control: bool,
-                  trace: list[NDArray[np.float64]]) -> NDArray[np.float64] | None:
+    def _dead_end(self, subgoal: int | None, start: int, stall: NDArray[np.float64] | None, reached: bool,
+                  in_control: bool, trace: list[NDArray[np.float64]]) -> NDArray[np.float64] | None:
         """The perception the sub-goal's U_g labels 0, if any: the stall of an anti-trace, unless the goal
-        was reached by exploring on from it (SPEC §5.7, §5.9); with ``other_goal_negatives``, the perception
-        from which the expert, in control, made another goal come true instead (SPEC §5.9 candidate)."""
+        was reached by exploring on from it (SPEC §5.7, §5.9; with ``explored_stall_negatives``, unless
+        it lies outside the success trace); with ``other_goal_negatives``, the perception
+        from which the expert, in control, made another goal come true instead (SPEC §5.9 candidate; with
+        ``other_goal_dead_ends``, only where the sub-goal was never reached from the flags it left)."""
+        cfg = self.config.experts
         if stall is not None and (stall is self.x or not reached):
             return stall
-        if self.config.experts.other_goal_negatives and in_control and self.flags != start and not reached:
+        if stall is not None and cfg.explored_stall_negatives \
+                and not any(x is stall for x in trace[-cfg.trace_length - 1:]):
+            return stall  # SPEC §5.9 candidate: reached by exploring on, but from too far for the trace
+        if in_control and self.flags != start and not reached and (cfg.other_goal_negatives or (
+                cfg.other_goal_dead_ends and self.flags not in self.competence.reached_from[subgoal])):
             return trace[-2]  # before the wrong press: the perception after it differs by the lit bit
         return None
 

@@ -59,11 +59,21 @@ class ExpertConfig:
     unless the goal is reached after it (a 0.5 attempt); frozen tests still end at the anti-trace. An
     expert stalls a few centimetres from its goal, and the trial that ends there sends the arm to a random
     start."""
+    explored_stall_negatives: bool = False
+    """SPEC §5.9 candidate: with ``explore_after_anti_trace``, the stall is labelled 0 also when the goal is
+    reached by exploring on from it, unless it lies within the success trace (its last ``trace_length``
+    states), whose labels then cover it (off: a stall the goal is reached after is never labelled). An
+    expert that stalls at a false peak of U_g in every frozen test can still succeed in training, where
+    exploration finishes the job, and its U_g never learns that the peak leads nowhere."""
     other_goal_negatives: bool = False
     """SPEC §5.9 candidate (measured, not adopted): when the expert, in control, makes another goal true
     instead of its own (it presses the neighbouring button), the perception it made that move from is
     labelled 0 for its U_g, under the same rule as an anti-trace's (0: such a trial only ends, SPEC §5.7).
     The labels 1 - k / 15 leave U_g nearly as high at a neighbour 10 cm away as next to the goal."""
+    other_goal_dead_ends: bool = False
+    """SPEC §5.9 candidate: ``other_goal_negatives`` only where the goal has never been reached from the flag
+    state the other goal left (a cylinder put in the wrong box, which the goal cannot come back from), not
+    after a move the goal has been reached after before (a neighbouring button pressed on the way)."""
     anti_trace_negatives: bool = True
     """Store the perception reached at an anti-trace with label 0 (SPEC §5.7); off: the anti-trace only
     ends the trial (SPEC §5.9 candidate)."""
