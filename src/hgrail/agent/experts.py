@@ -443,11 +443,20 @@ class UtilityModel:
         h = x @ self.w1
         if gain != 1.0:  # as in __call__: no extra pass over the batch while the candidate is off
             h *= gain
-        h = np.tanh(h + self.b1)
-        p = 1.0 / (1.0 + np.exp(-(h @ self.w2 + self.b2)))
-        g = (p - y) / len(y)  # d(BCE)/dz for a sigmoid output
+        h += self.b1
+        np.tanh(h, out=h)  # in place, as every array below: 200,000 calls a run, so allocations count
+        z = h @ self.w2
+        z += self.b2
+        p = np.negative(z, out=z)
+        np.exp(p, out=p)
+        p += 1.0
+        np.divide(1.0, p, out=p)
+        g = p - y
+        g /= len(y)  # d(BCE)/dz for a sigmoid output
         gh = g[:, None] * self.w2  # the outer product g w2^T
-        gh *= 1.0 - h * h
+        slope = h * h
+        np.subtract(1.0, slope, out=slope)
+        gh *= slope
         lr = self.config.learning_rate
         self.w2 -= lr * h.T @ g
         self.b2 -= lr * g.sum()
