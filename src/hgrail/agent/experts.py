@@ -60,20 +60,21 @@ class ExpertConfig:
     expert stalls a few centimetres from its goal, and the trial that ends there sends the arm to a random
     start."""
     explored_stall_negatives: bool = False
-    """SPEC §5.9 candidate: with ``explore_after_anti_trace``, the stall is labelled 0 also when the goal is
-    reached by exploring on from it, unless it lies within the success trace (its last ``trace_length``
-    states), whose labels then cover it (off: a stall the goal is reached after is never labelled). An
-    expert that stalls at a false peak of U_g in every frozen test can still succeed in training, where
-    exploration finishes the job, and its U_g never learns that the peak leads nowhere."""
+    """SPEC §5.9 candidate (measured, not adopted): with ``explore_after_anti_trace``, the stall is labelled
+    0 also when the goal is reached by exploring on from it, unless it lies within the success trace (its
+    last ``trace_length`` states), whose labels then cover it (off: a stall the goal is reached after is
+    never labelled). An expert that stalls at a false peak of U_g in every frozen test can still succeed in
+    training, where exploration finishes the job, and its U_g never learns that the peak leads nowhere."""
     other_goal_negatives: bool = False
     """SPEC §5.9 candidate (measured, not adopted): when the expert, in control, makes another goal true
     instead of its own (it presses the neighbouring button), the perception it made that move from is
     labelled 0 for its U_g, under the same rule as an anti-trace's (0: such a trial only ends, SPEC §5.7).
     The labels 1 - k / 15 leave U_g nearly as high at a neighbour 10 cm away as next to the goal."""
     other_goal_dead_ends: bool = False
-    """SPEC §5.9 candidate: ``other_goal_negatives`` only where the goal has never been reached from the flag
-    state the other goal left (a cylinder put in the wrong box, which the goal cannot come back from), not
-    after a move the goal has been reached after before (a neighbouring button pressed on the way)."""
+    """SPEC §5.9 candidate (measured, not adopted: slower on icdl2022's G6): ``other_goal_negatives`` only
+    where the goal has never been reached from the flag state the other goal left (a cylinder put in the
+    wrong box, which the goal cannot come back from), not after a move the goal has been reached after
+    before (a neighbouring button pressed on the way)."""
     anti_trace_negatives: bool = True
     """Store the perception reached at an anti-trace with label 0 (SPEC §5.7); off: the anti-trace only
     ends the trial (SPEC §5.9 candidate)."""
@@ -299,6 +300,14 @@ class WorldModel:
         return base[:, None, :] + np.einsum("ak,mkj->maj", actions, gain)
 
 
+def _sigmoid_in_place(z: Array) -> Array:
+    """1 / (1 + exp(-z)), overwriting ``z``: U_g is evaluated at every step and trained 200,000 times a
+    run, so allocations count."""
+    np.exp(np.negative(z, out=z), out=z)
+    z += 1.0
+    return np.divide(1.0, z, out=z)
+
+
 class UtilityModel:
     """U_g: perception -> probability of reaching goal g; a one-hidden-layer MLP trained by SGD."""
 
@@ -336,10 +345,7 @@ class UtilityModel:
         h += self.b1
         z = np.tanh(h, out=h) @ self.w2
         z += self.b2
-        # The sigmoid 1 / (1 + exp(-z)), in place: called at every step, so allocations count.
-        np.exp(np.negative(z, out=z), out=z)
-        z += 1.0
-        return np.divide(1.0, z, out=z)
+        return _sigmoid_in_place(z)
 
     def add_trace(self, states: Array, labels: Array) -> None:
         """Store the states of a success trace with their decaying labels."""
@@ -444,13 +450,10 @@ class UtilityModel:
         if gain != 1.0:  # as in __call__: no extra pass over the batch while the candidate is off
             h *= gain
         h += self.b1
-        np.tanh(h, out=h)  # in place, as every array below: 200,000 calls a run, so allocations count
+        np.tanh(h, out=h)  # in place, as the arrays below
         z = h @ self.w2
         z += self.b2
-        p = np.negative(z, out=z)
-        np.exp(p, out=p)
-        p += 1.0
-        np.divide(1.0, p, out=p)
+        p = _sigmoid_in_place(z)
         g = p - y
         g /= len(y)  # d(BCE)/dz for a sigmoid output
         gh = g[:, None] * self.w2  # the outer product g w2^T
