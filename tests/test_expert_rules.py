@@ -137,3 +137,21 @@ def test_other_goal_dead_end_only_where_the_goal_was_never_reached_from():
     assert agent._dead_end(0, start, None, False, True, trace) is trace[0]
     agent.competence.reached_from[0].add(0b10)  # G1 has been reached from there before
     assert agent._dead_end(0, start, None, False, True, trace) is None
+
+
+def test_other_goal_negative_waits_for_the_epoch_and_goes_if_the_goal_comes_back():
+    """other_goal_unrecovered: the wrong goal's negative is stored at the epoch's end, and only if the
+    sub-goal was not reached after it in the same epoch."""
+    agent, _ = _agent(**{"experts.other_goal_unrecovered": True})
+    u = agent.utilities[0]
+    agent.competence.reached_from[0].add(0)
+    start, agent.flags = 0, 0b10  # G2 came true instead of the sub-goal G1
+    trace = [agent.x + 1.0, agent.x]
+    assert agent._judged_now(0, start, None, agent._dead_end(0, start, None, False, True, trace)) is None
+    agent._store_unrecovered()
+    assert u._n == 1 and u._y[0] == 0.0  # not reached again: the perception before the wrong move, at 0
+    agent._judged_now(0, start, None, trace[0])
+    agent.flags = 0b11  # then G1 came true in a later trial of the epoch
+    agent._learn_experts(0b10, 0, 0b01, [agent.x] * 3, [1.0, 1.0], None)
+    agent._store_unrecovered()
+    assert u._n == 3 and (u._y[1:3] > 0).all()  # only the success trace (two states) was added

@@ -153,7 +153,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "goal_selector.uncounted_no_gain": True, "subgoal_selector.learn_uncounted": True,
               "subgoal_selector.feasible_keeps_top": True,
               "state_selector.failed_return_decay": 0.5, "experts.explored_stall_negatives": True,
-              "experts.other_goal_dead_ends": True}
+              "experts.other_goal_dead_ends": True, "experts.other_goal_unrecovered": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -180,7 +180,7 @@ def test_every_5_9_setting_is_tested_alone():
 
 # Rules of the dead-end choice that wait for events a short run does not meet (none in 200 epochs): their own
 # tests in test_expert_rules.py drive HGrailAgent._dead_end directly.
-DEAD_END_RULES = {"experts.explored_stall_negatives", "experts.other_goal_dead_ends"}
+DEAD_END_RULES = {"experts.explored_stall_negatives", "experts.other_goal_dead_ends", "experts.other_goal_unrecovered"}
 
 
 @pytest.mark.parametrize("key", [k for k in CANDIDATES if k not in DEAD_END_RULES])

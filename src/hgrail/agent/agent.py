@@ -128,6 +128,7 @@ class HGrailAgent:
         self.flags = 0
         self._discoveries: list[Discovery] = []
         self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
+        self._unrecovered: list[tuple[int, int, NDArray]] = []  # other_goal_unrecovered: (goal, start, x)
 
     def candidate_pool(self) -> CandidatePool:
         """A fresh pool of candidate actions for this agent's action space (an evaluation's own)."""
@@ -176,6 +177,7 @@ class HGrailAgent:
         record.success = holds(self.flags, top)
         if self.learning:
             self.goal_selector.update(top, self.competence.improvement(top), self._counted(top) > counted)
+            self._store_unrecovered()
         record.discoveries = self._discoveries
         return record
 
@@ -201,6 +203,7 @@ class HGrailAgent:
                 record.trials.append(self.run_trial(env, None, None))
         record.discoveries = self._discoveries
         if self.learning:
+            self._store_unrecovered()
             self.motivation_selector.update(len(record.discoveries))
             if cfg.use_state_selector:
                 self.state_selector.update(start, len(record.discoveries), returned)
@@ -269,7 +272,8 @@ class HGrailAgent:
         reached = subgoal is not None and holds(self.flags, subgoal)
         attempt = (1.0 if in_control else 0.5) if reached else 0.0
         if self.learning:
-            dead_end = self._dead_end(subgoal, start, stall, reached, in_control, trace)
+            dead_end = self._judged_now(subgoal, start, stall, self._dead_end(subgoal, start, stall, reached,
+                                                                              in_control, trace))
             self._learn(start, subgoal, top, attempt, trace, moves, dead_end)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
 
@@ -286,7 +290,8 @@ class HGrailAgent:
         if stall is not None and cfg.explored_stall_negatives \
                 and not any(x is stall for x in trace[-cfg.trace_length - 1:]):
             return stall  # SPEC §5.9 candidate: reached by exploring on, but from too far for the trace
-        if in_control and self.flags != start and not reached and (cfg.other_goal_negatives or (
+        if in_control and self.flags != start and not reached and (cfg.other_goal_negatives
+                                                                   or cfg.other_goal_unrecovered or (
                 cfg.other_goal_dead_ends and self.flags not in self.competence.reached_from[subgoal])):
             return trace[-2]  # before the wrong press: the perception after it differs by the lit bit
         return None
@@ -349,10 +354,29 @@ class HGrailAgent:
                 if holds(newly, g):
                     self.utilities[g].add_trace(before, labels)
                     self.utilities[g].train(self.rngs.expert)
+            self._unrecovered = [u for u in self._unrecovered if not holds(newly, u[0])]
         if stall is not None and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:
             # The perception where U_g stopped growing, from a start where g has been reached before.
             self.utilities[subgoal].add_negative(stall)
             self.utilities[subgoal].train(self.rngs.expert)
+
+    def _judged_now(self, subgoal: int | None, start: int, stall: NDArray[np.float64] | None,
+                    dead_end: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+        """The dead end, unless it is another goal's and waits for the epoch's end (``other_goal_unrecovered``)."""
+        if dead_end is None or dead_end is stall or not self.config.experts.other_goal_unrecovered:
+            return dead_end
+        assert subgoal is not None  # another goal came true under an expert's control
+        self._unrecovered.append((subgoal, start, dead_end))
+        return None
+
+    def _store_unrecovered(self) -> None:
+        """At an epoch's end: the other-goal negatives whose sub-goal was not reached again after them
+        (``other_goal_unrecovered``), under the anti-trace's rule (from starts it was reached from)."""
+        for goal, start, x in self._unrecovered:
+            if start in self.competence.reached_from[goal]:
+                self.utilities[goal].add_negative(x)
+                self.utilities[goal].train(self.rngs.expert)
+        self._unrecovered = []
 
     def _observe(self, obs: dict[str, NDArray], reset: bool = False) -> None:
         """Take in an observation; compare frames within a trial only, never across a reset."""
