@@ -290,11 +290,16 @@ class HGrailAgent:
         if stall is not None and cfg.explored_stall_negatives \
                 and not any(x is stall for x in trace[-cfg.trace_length - 1:]):
             return stall  # SPEC §5.9 candidate: reached by exploring on, but from too far for the trace
-        if in_control and self.flags != start and not reached and (cfg.other_goal_negatives
-                                                                   or cfg.other_goal_unrecovered or (
-                cfg.other_goal_dead_ends and self.flags not in self.competence.reached_from[subgoal])):
+        if in_control and self.flags != start and not reached and self._blames_other_goal(subgoal):
             return trace[-2]  # before the wrong press: the perception after it differs by the lit bit
         return None
+
+    def _blames_other_goal(self, subgoal: int) -> bool:
+        """Whether another goal that came true under ``subgoal``'s expert makes a dead end (SPEC §5.9
+        candidates): always, or only where the sub-goal was never reached from the flags it left."""
+        cfg = self.config.experts
+        return cfg.other_goal_negatives or cfg.other_goal_unrecovered or (
+            cfg.other_goal_dead_ends and self.flags not in self.competence.reached_from[subgoal])
 
     def _best_candidate(self, utility: Callable[[NDArray[np.float64]], NDArray[np.float64]],
                         candidates: NDArray[np.float64], predicted: NDArray[np.float64],
@@ -355,10 +360,14 @@ class HGrailAgent:
                     self.utilities[g].add_trace(before, labels)
                     self.utilities[g].train(self.rngs.expert)
             self._unrecovered = [u for u in self._unrecovered if not holds(newly, u[0])]
-        if stall is not None and cfg.anti_trace_negatives and start in self.competence.reached_from[subgoal]:
-            # The perception where U_g stopped growing, from a start where g has been reached before.
-            self.utilities[subgoal].add_negative(stall)
-            self.utilities[subgoal].train(self.rngs.expert)
+        if stall is not None and cfg.anti_trace_negatives:
+            self._store_negative(subgoal, start, stall)  # the perception where U_g stopped growing
+
+    def _store_negative(self, goal: int, start: int, x: NDArray[np.float64]) -> None:
+        """Label ``x`` 0 for U_goal, if the trial started where ``goal`` has been reached before (SPEC §5.7)."""
+        if start in self.competence.reached_from[goal]:
+            self.utilities[goal].add_negative(x)
+            self.utilities[goal].train(self.rngs.expert)
 
     def _judged_now(self, subgoal: int | None, start: int, stall: NDArray[np.float64] | None,
                     dead_end: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
@@ -373,9 +382,7 @@ class HGrailAgent:
         """At an epoch's end: the other-goal negatives whose sub-goal was not reached again after them
         (``other_goal_unrecovered``), under the anti-trace's rule (from starts it was reached from)."""
         for goal, start, x in self._unrecovered:
-            if start in self.competence.reached_from[goal]:
-                self.utilities[goal].add_negative(x)
-                self.utilities[goal].train(self.rngs.expert)
+            self._store_negative(goal, start, x)
         self._unrecovered = []
 
     def _observe(self, obs: dict[str, NDArray], reset: bool = False) -> None:
