@@ -44,6 +44,17 @@ def test_control_needs_min_traces(traces, in_control):
         assert record.steps == agent.config.max_trial_steps or record.end != record.start  # novelty search
 
 
+@pytest.mark.parametrize("explore_on", [False, True])
+def test_a_frozen_test_ends_at_the_anti_trace_unless_it_explores_on(explore_on):
+    agent, env = _agent(**{"experts.explore_after_anti_trace": True,
+                           "experts.frozen_explore_after_anti_trace": explore_on})
+    _constant_utility(agent, 2, traces=10)  # G3 from the reset: the flat utility stalls at once
+    agent.learning = False
+    record = agent.run_trial(env, 2, 2)
+    stalled_at = agent.config.experts.anti_trace_steps + agent.config.experts.anti_trace_patience
+    assert (record.steps > stalled_at) == explore_on  # Brownian moves after the stall, until the timeout
+
+
 def test_anti_trace_only_where_the_goal_was_reached_before():
     agent, env = _agent()
     u = _constant_utility(agent, 2, traces=10)

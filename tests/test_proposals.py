@@ -39,6 +39,14 @@ def test_every_other_system_shares_the_mechanisms(system):
         assert _get(config, key) == _get(AgentConfig(), key)
 
 
+# Mechanisms that act only after a change of scene: tested over a run that reaches the phase change.
+AFTER_CHANGE = ("motivation_selector.renew_on_scene_change", "experts.recent_share")
+
+
+def _after_change(agent):
+    return run_experiment(ExperimentConfig(epochs=120, eval_every=60, eval_epochs=1, agent=agent)).epochs
+
+
 def _epochs(agent, epochs=40):
     config = ExperimentConfig(epochs=epochs, eval_every=20, eval_epochs=2, agent=agent)
     return run_experiment(config).epochs
@@ -56,6 +64,9 @@ def test_each_mechanism_alone_changes_what_the_agent_does(key):
     if key in REFINES:
         base = apply_overrides(base, {REFINES[key]: _get(AgentConfig(), REFINES[key])})
     alone = apply_overrides(base, {key: _get(AgentConfig(), key)})
+    if key in AFTER_CHANGE:
+        assert _after_change(alone) != _after_change(base)
+        return
     epochs = 120 if key == "experts.relabel_radius" else 40  # needs negatives, then a success next to one
     assert _epochs(alone, epochs) != _epochs(base, epochs)
 
@@ -147,13 +158,14 @@ def test_negatives_live_in_their_own_ring():
 # SPEC §5.9 candidates that were measured and left off (docs/results/dev/README.md), at their "on" values.
 CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.negative_memory": 64, "state_selector.skip_failed_returns": True,
-              "motivation_selector.renew_on_scene_change": True, "experts.anti_trace_negatives": False,
+              "experts.anti_trace_negatives": False,
               "experts.anti_trace_min_gain": 0.02, "experts.slot_dropout": 0.2, "experts.recent_share": 0.5,
               "experts.input_gain": 3.0, "experts.other_goal_negatives": True,
               "goal_selector.uncounted_no_gain": True, "subgoal_selector.learn_uncounted": True,
               "subgoal_selector.feasible_keeps_top": True,
               "state_selector.failed_return_decay": 0.5, "experts.explored_stall_negatives": True,
-              "experts.other_goal_dead_ends": True, "experts.other_goal_unrecovered": True}
+              "experts.other_goal_dead_ends": True, "experts.other_goal_unrecovered": True,
+              "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -187,13 +199,15 @@ DEAD_END_RULES = {"experts.explored_stall_negatives", "experts.other_goal_dead_e
 def test_each_candidate_left_off_is_live_when_switched_on(key):
     assert _get(AgentConfig(), key) != CANDIDATES[key]
     on = apply_overrides(AgentConfig(), {key: CANDIDATES[key]})
-    after_change = ("motivation_selector.renew_on_scene_change", "experts.recent_share")
-    if key in after_change:  # they act after a change of scene: the phase change
-        config = ExperimentConfig(epochs=120, eval_every=60, eval_epochs=1, agent=on)
-        off = dataclasses.replace(config, agent=AgentConfig())
-        assert run_experiment(config).epochs != run_experiment(off).epochs
+    if key in AFTER_CHANGE:
+        assert _after_change(on) != _after_change(AgentConfig())
         return
-    epochs = 120 if key == "goal_selector.uncounted_no_gain" else 40  # needs a top goal out of reach
+    if key == "experts.frozen_explore_after_anti_trace":  # acts in frozen tests only
+        def tests(agent):
+            return run_experiment(ExperimentConfig(epochs=40, eval_every=20, eval_epochs=2, agent=agent)).evaluation
+        assert tests(on) != tests(AgentConfig())
+        return
+    epochs = 80 if key == "goal_selector.uncounted_no_gain" else 40  # needs a top goal out of reach
     assert _epochs(on, epochs) != _epochs(AgentConfig(), epochs)
 
 
@@ -229,6 +243,21 @@ def test_feasible_only_chooses_among_goals_reached_from_a_subset_of_the_flags():
     rng = np.random.default_rng(0)
     assert {selector.select(2, 0b001, 0.0, rng, competence.feasible(0b001)) for _ in range(50)} == {1}
     assert {selector.select(2, 0b001, 0.0, rng) for _ in range(50)} == {1, 2}
+
+
+def test_feasible_from_common_asks_only_for_the_flags_every_start_shared():
+    """feasible_from_common: goal 2, reached once from {0, 1} and once from {0, 1, 3}, is feasible wherever
+    0 and 1 hold; without it, only from a superset of one of the two starts."""
+    from hgrail.agent.competence import Competence
+
+    competence = Competence()
+    for _ in range(4):
+        competence.add_goal()
+    competence.update(2, 0b1011, 1.0)
+    assert competence.feasible(0b0011) == 0 and competence.feasible(0b0011, common=True) == 0
+    competence.update(2, 0b0111, 1.0)
+    assert competence.feasible(0b0011) == 0 and competence.feasible(0b0011, common=True) == 0b0100
+    assert competence.feasible(0b0001, common=True) == 0
 
 
 def test_feasible_explore_draws_past_the_mask_at_its_rate():

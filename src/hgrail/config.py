@@ -36,6 +36,7 @@ AUTHORS: dict[str, Any] = {
     "subgoal_selector.feasible_explore": 0.0,
     "competence.credit_exploration": False,
     "state_selector.depth_weight": 0.0,
+    "motivation_selector.renew_on_scene_change": False,
 }
 
 SYSTEMS: dict[str, dict[str, Any]] = {

@@ -220,7 +220,8 @@ class HGrailAgent:
         cfg = self.config.subgoal_selector
         allowed = None
         if cfg.feasible_only and not (cfg.feasible_explore and self.rngs.subgoal.random() < cfg.feasible_explore):
-            allowed = self.competence.feasible(self.flags) | (1 << top if cfg.feasible_keeps_top else 0)
+            allowed = self.competence.feasible(self.flags, cfg.feasible_from_common)
+            allowed |= 1 << top if cfg.feasible_keeps_top else 0
         return self.subgoal_selector.select(top, self.flags, self.competence.competence(top), self.rngs.subgoal,
                                             allowed)
 
@@ -266,7 +267,7 @@ class HGrailAgent:
             # 3. Anti-trace: in control, and the perception reached stopped raising U_g.
             if watch.update(in_control, lambda: float(utility(self.x[None])[0])):
                 stall = self.x
-                if not (cfg.explore_after_anti_trace and self.learning):
+                if not (cfg.explore_after_anti_trace and (self.learning or cfg.frozen_explore_after_anti_trace)):
                     break
                 trusted = in_control = False  # SPEC §5.9: explore on from the stall
         reached = subgoal is not None and holds(self.flags, subgoal)

@@ -8,6 +8,8 @@ impossible from there (a missing precondition, a vanished object), and counting 
 
 from __future__ import annotations
 
+import functools
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,8 +80,12 @@ class Competence:
         del buffer[: max(0, len(buffer) - self.config.window)]
         return True
 
-    def feasible(self, state: int) -> int:
-        """The goals (bitmask) reached before from a flag state whose true goals all hold in ``state``."""
+    def feasible(self, state: int, common: bool = False) -> int:
+        """The goals (bitmask) reached before from a flag state whose true goals all hold in ``state``;
+        with ``common``, where the goals true in every such start hold."""
+        if common:
+            return sum(1 << g for g, starts in enumerate(self.reached_from)
+                       if starts and functools.reduce(operator.and_, starts) & ~state == 0)
         return sum(1 << g for g, starts in enumerate(self.reached_from) if any(s & ~state == 0 for s in starts))
 
     def competence(self, goal: int) -> float:

@@ -28,8 +28,8 @@ class MotivationSelectorConfig:
     """Learning rate of the discovery value."""
     initial_discovery_value: float = 1.0
     """V_D before the first discovery epoch."""
-    renew_on_scene_change: bool = False
-    """SPEC §5.9 candidate (measured, not adopted): when the camera frame after a full reset differs from the
+    renew_on_scene_change: bool = True
+    """SPEC §5.9 (off in hgrail-authors): when the camera frame after a full reset differs from the
     previous full reset's (an object appeared or vanished), V_D goes back up to its initial value: a
     changed world is worth exploring again."""
 
