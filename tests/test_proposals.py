@@ -246,18 +246,18 @@ def test_feasible_only_chooses_among_goals_reached_from_a_subset_of_the_flags():
 
 
 def test_feasible_from_common_asks_only_for_the_flags_every_start_shared():
-    """feasible_from_common: goal 2, reached once from {0, 1} and once from {0, 1, 3}, is feasible wherever
+    """feasible_from_common: goal 2, reached once from {0, 1, 3} and once from {0, 1, 4}, is feasible wherever
     0 and 1 hold; without it, only from a superset of one of the two starts."""
     from hgrail.agent.competence import Competence
 
     competence = Competence()
-    for _ in range(4):
+    for _ in range(5):
         competence.add_goal()
-    competence.update(2, 0b1011, 1.0)
-    assert competence.feasible(0b0011) == 0 and competence.feasible(0b0011, common=True) == 0
-    competence.update(2, 0b0111, 1.0)
-    assert competence.feasible(0b0011) == 0 and competence.feasible(0b0011, common=True) == 0b0100
-    assert competence.feasible(0b0001, common=True) == 0
+    competence.update(2, 0b01011, 1.0)
+    assert competence.feasible(0b00011) == 0 and competence.feasible(0b00011, common=True) == 0
+    competence.update(2, 0b10011, 1.0)
+    assert competence.feasible(0b00011) == 0 and competence.feasible(0b00011, common=True) == 0b00100
+    assert competence.feasible(0b00001, common=True) == 0
 
 
 def test_feasible_explore_draws_past_the_mask_at_its_rate():

@@ -56,13 +56,14 @@ class ExpertConfig:
     explore_after_anti_trace: bool = True
     """SPEC §5.9 (off in hgrail-authors): while learning, an anti-trace hands the rest of the trial to novelty
     exploration from where the expert stalled, instead of ending it (SPEC §5.7). The stall is labelled 0
-    unless the goal is reached after it (a 0.5 attempt); frozen tests still end at the anti-trace. An
-    expert stalls a few centimetres from its goal, and the trial that ends there sends the arm to a random
-    start."""
+    unless the goal is reached after it (a 0.5 attempt); frozen tests still end at the anti-trace (unless
+    ``frozen_explore_after_anti_trace``). An expert stalls a few centimetres from its goal, and the trial
+    that ends there sends the arm to a random start."""
     frozen_explore_after_anti_trace: bool = False
-    """SPEC §5.9 candidate: with ``explore_after_anti_trace``, frozen tests too hand the rest of a trial to
-    (Brownian) exploration after an anti-trace, so a test measures the policy training measures: an expert
-    that stalls at a false peak of U_g, where training succeeds by exploring on, fails every test."""
+    """SPEC §5.9 candidate (measured, not adopted): with ``explore_after_anti_trace``, frozen tests too hand
+    the rest of a trial to (Brownian) exploration after an anti-trace, so a test measures the policy
+    training measures: an expert that stalls at a false peak of U_g, where training succeeds by exploring
+    on, fails every test."""
     explored_stall_negatives: bool = False
     """SPEC §5.9 candidate (measured, not adopted): with ``explore_after_anti_trace``, the stall is labelled
     0 also when the goal is reached by exploring on from it, unless it lies within the success trace (its

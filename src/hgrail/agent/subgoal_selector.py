@@ -56,10 +56,11 @@ class SubGoalSelectorConfig:
     """SPEC §5.9 candidate: with ``feasible_only``, the top goal itself stays among the choices ("try it
     directly", SPEC §5.6) wherever it was never reached from."""
     feasible_from_common: bool = False
-    """SPEC §5.9 candidate: with ``feasible_only``, a goal is feasible where the flags true in *every* start
-    it was reached from hold (their intersection), not only where one whole start holds. A goal first
-    reached from a deep archived state, many buttons lit, is otherwise masked until all of them are lit
-    again, and its chain presses every one (generated dev-101, seed 13: "grab" tested 1/20 at epoch 450)."""
+    """SPEC §5.9 candidate (measured, not adopted): with ``feasible_only``, a goal is feasible where the
+    flags true in *every* start it was reached from hold (their intersection), not only where one whole
+    start holds. A goal first reached from a deep archived state, many buttons lit, is otherwise masked
+    until all of them are lit again, and its chain presses every one (generated dev-101, seed 13: "grab"
+    tested 1/20 at epoch 450)."""
     feasible_explore: float = 0.1
     """SPEC §5.9: with ``feasible_only``, the probability that a draw ignores the mask, so that starts a
     change made possible (or that a negated precondition allows) are still tried, also where there are
