@@ -102,8 +102,8 @@ def summarise(scenario: str, epochs: int, runs: list[dict]) -> None:
         first.append(run_to_high[0])
         recover += run_to_high[1:]
     pairs, hits = len(per_goal) * len(runs), sum(per_goal.values())
-    events = [(run["seed"], *event) for run in runs for event in forgetting(run["evaluation"])]
-    lost = [sum(seed == run["seed"] for seed, *_ in events) for run in runs]
+    forgotten = [forgetting(run["evaluation"]) for run in runs]
+    lost = [len(f) for f in forgotten]
     print(f"\n{scenario}: {len(runs)} seeds, {epochs} epochs, {np.mean([r['cpu'] for r in runs]):.1f} CPU s per run")
     print(f"  goal x phase pairs reaching {THRESHOLD}: {hits}/{pairs} ({hits / max(pairs, 1):.0%})")
     print("  mean at the end of each phase: " + ", ".join(
@@ -113,7 +113,8 @@ def summarise(scenario: str, epochs: int, runs: list[dict]) -> None:
         print(f"  back to {THRESHOLD} after a change: " + _epochs_line(recover, "per run and change"))
     print(f"  forgetting (>= 0.9, then < 0.5 twice in the same phase): {sum(lost)} in {len(runs)} runs "
           f"({sum(k > 0 for k in lost)} runs lost a goal they had mastered)"
-          + "".join(f"; seed {seed}: {goal} in phase {p} at {epoch}" for seed, goal, p, epoch in events))
+          + "".join(f"; seed {run['seed']}: {goal} in phase {p} at {epoch}"
+                    for run, events in zip(runs, forgotten) for goal, p, epoch in events))
     order = sorted(per_goal.items(), key=lambda t: (t[0][1], t[0][0]))
     print("  seeds reaching 0.8: " + " ".join(f"{g}@{p}:{k}" for (g, p), k in order))
     print(discovery_line(sc, runs))

@@ -81,9 +81,10 @@ class ExpertConfig:
     wrong box, which the goal cannot come back from), not after a move the goal has been reached after
     before (a neighbouring button pressed on the way)."""
     other_goal_unrecovered: bool = False
-    """SPEC §5.9 candidate: ``other_goal_negatives`` only when the sub-goal is not reached again later in the
-    same epoch: the negative waits for the epoch's end, so a neighbouring button pressed on the way (the goal
-    is reached at the next trial) is not labelled, and a cylinder put in the wrong box (never) is."""
+    """SPEC §5.9 candidate (measured, not adopted: slower recovery on the tabletop and icdl2022):
+    ``other_goal_negatives`` only when the sub-goal is not reached again later in the same epoch: the
+    negative waits for the epoch's end, so a neighbouring button pressed on the way (the goal is reached at
+    the next trial) is not labelled, and a cylinder put in the wrong box (never) is."""
     anti_trace_negatives: bool = True
     """Store the perception reached at an anti-trace with label 0 (SPEC §5.7); off: the anti-trace only
     ends the trial (SPEC §5.9 candidate)."""
