@@ -165,7 +165,8 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "subgoal_selector.feasible_keeps_top": True,
               "state_selector.failed_return_decay": 0.5, "experts.explored_stall_negatives": True,
               "experts.other_goal_dead_ends": True, "experts.other_goal_unrecovered": True,
-              "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True}
+              "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True,
+              "experts.novelty_across_trials": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -223,6 +224,32 @@ def test_an_epoch_that_counts_no_attempt_of_its_goal_shows_no_gain():
     assert off.values == [0.15] and on.values == [0.0]
     on.update(0, 0.3)  # an epoch that counted an attempt: q_g learns ir_g as before
     assert on.values == [0.15]
+
+
+@pytest.mark.parametrize("shared", [False, True])
+def test_novelty_across_trials_hands_one_memory_to_every_exploration_trial_of_an_epoch(shared, monkeypatch):
+    """novelty_across_trials: the exploration trials of a discovery epoch go on from one novelty memory,
+    which then holds the states of the trials before; off, each exploration trial starts a new one."""
+    from hgrail.agent.agent import HGrailAgent
+    from hgrail.experiment.driver import Run
+
+    run = Run(ExperimentConfig(epochs=5, agent=apply_overrides(AgentConfig(), {
+        "experts.novelty_across_trials": shared})))
+    memories = []
+    original = HGrailAgent.run_trial
+
+    def spy(self, env, subgoal, top, visited=None):
+        if subgoal is None:
+            memories.append((visited, visited._n if visited is not None else 0))
+        return original(self, env, subgoal, top, visited)
+
+    monkeypatch.setattr(HGrailAgent, "run_trial", spy)
+    run.agent.run_epoch(run.env, 0)  # no goal known yet: a discovery epoch of exploration trials only
+    assert len(memories) == run.agent.config.max_trials_per_epoch
+    if shared:
+        assert len({id(m) for m, _ in memories}) == 1 and memories[-1][1] > 0  # the last went on from the rest
+    else:
+        assert len({id(m) for m, _ in memories}) == len(memories) and all(n == 0 for _, n in memories)
 
 
 def test_feasible_only_chooses_among_goals_reached_from_a_subset_of_the_flags():

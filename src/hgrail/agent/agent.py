@@ -188,6 +188,7 @@ class HGrailAgent:
         record = EpochRecord(epoch, DISCOVERY, None, start_state=start)
         given_up = 0  # goals of the start state the return stopped pursuing
         returned = False  # whether a trial was left to explore from there
+        explored: TrialMemory | None = None  # the exploration trials' novelty memory
         for trial in range(cfg.max_trials_per_epoch):
             if trial:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
@@ -200,7 +201,9 @@ class HGrailAgent:
                     given_up |= 1 << goal  # SPEC §5.9: a goal the world may no longer allow
             else:  # then explore
                 returned = True
-                record.trials.append(self.run_trial(env, None, None))
+                if explored is None or not cfg.experts.novelty_across_trials:
+                    explored = TrialMemory(cfg.experts.novelty_memory, self.n_obs)
+                record.trials.append(self.run_trial(env, None, None, explored))
         record.discoveries = self._discoveries
         if self.learning:
             self._store_unrecovered()
@@ -226,11 +229,13 @@ class HGrailAgent:
                                             allowed)
 
     # ============================================================================================
-    def run_trial(self, env: gym.Env, subgoal: int | None, top: int | None) -> TrialRecord:
-        """One attempt at ``subgoal`` (None: novelty exploration) within top goal ``top``'s epoch."""
+    def run_trial(self, env: gym.Env, subgoal: int | None, top: int | None,
+                  visited: TrialMemory | None = None) -> TrialRecord:
+        """One attempt at ``subgoal`` (None: novelty exploration) within top goal ``top``'s epoch;
+        ``visited``: the novelty memory to go on from (a new one by default)."""
         cfg = self.config.experts
         start = self.flags
-        visited = TrialMemory(cfg.novelty_memory, self.n_obs)  # read only while learning
+        visited = visited or TrialMemory(cfg.novelty_memory, self.n_obs)  # read only while learning
         trace: list[NDArray[np.float64]] = [self.x]
         moves: list[float] = []  # the length of each step in full-speed moves (1 on a 1-D action space)
         utility = self.utilities[subgoal] if subgoal is not None else None

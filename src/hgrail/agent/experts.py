@@ -49,6 +49,10 @@ class ExpertConfig:
     """SPEC §5.9 (off in hgrail-authors): the post-success perception also gets label 1."""
     novelty_memory: int = 200
     """States of the trial kept for novelty search."""
+    novelty_across_trials: bool = False
+    """SPEC §5.9 candidate: the exploration trials of a discovery epoch share one novelty memory (still
+    ``novelty_memory`` states), so each goes where the ones before it did not (off: SPEC §5.7, each trial
+    forgets the states of the last; every exploration trial then starts its search from scratch)."""
     anti_trace_steps: int = 2
     """Steps in control after which a non-increasing U_g ends the trial."""
     anti_trace_patience: int = 3
