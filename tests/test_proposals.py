@@ -7,10 +7,12 @@ import ast
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import hgrail.agent
 from hgrail.agent.config import AgentConfig
+from hgrail.agent.experts import SeenRange, TrialMemory
 from hgrail.agent.goal_selector import GoalSelector, GoalSelectorConfig
 from hgrail.agent.subgoal_selector import SubGoalSelector, SubGoalSelectorConfig
 from hgrail.config import AUTHORS, SYSTEMS, ExperimentConfig, apply_overrides, system_config
@@ -87,7 +89,6 @@ def test_replay_carries_value_back_along_a_chain():
         sel.add_goal()
     for state, sub, nxt in ((0, 0, 0b001), (0b001, 1, 0b011), (0b011, 2, 0b111)):
         sel.remember(2, state, sub, 1.0, nxt)
-    import numpy as np
 
     sel.replay(np.random.default_rng(0))
     assert sel.row(2, 0b011)[2] > 0.5  # the rewarded step
@@ -98,7 +99,6 @@ def test_replay_carries_value_back_along_a_chain():
 def test_a_component_that_never_varied_has_no_say_until_it_does():
     """unseen_inputs_silent: an object absent from every trace (its slot constant) gets zero weight and
     no gradient; once it varies it starts from zero (U continuous) and learns."""
-    import numpy as np
 
     from hgrail.agent.experts import ExpertConfig, UtilityModel
 
@@ -120,7 +120,6 @@ def test_a_component_that_never_varied_has_no_say_until_it_does():
 
 
 def test_two_step_predictions_match_one_step_predictions_from_each_state():
-    import numpy as np
 
     from hgrail.agent.experts import WorldModel
 
@@ -139,7 +138,6 @@ def test_two_step_predictions_match_one_step_predictions_from_each_state():
 def test_negatives_live_in_their_own_ring():
     """negative_memory: anti-trace negatives never take the place of success traces, the newest are
     kept, and training sees them (U falls at a perception labelled 0 often enough)."""
-    import numpy as np
 
     from hgrail.agent.experts import ExpertConfig, UtilityModel
 
@@ -166,7 +164,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "state_selector.failed_return_decay": 0.5, "experts.explored_stall_negatives": True,
               "experts.other_goal_dead_ends": True, "experts.other_goal_unrecovered": True,
               "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True,
-              "experts.novelty_across_trials": True}
+              "experts.novelty_across_trials": True, "experts.novelty_in_seen_range": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -226,6 +224,20 @@ def test_an_epoch_that_counts_no_attempt_of_its_goal_shows_no_gain():
     assert on.values == [0.15]
 
 
+def test_a_push_past_the_perceptions_seen_predicts_the_edge_of_what_was_seen():
+    """novelty_in_seen_range: a prediction past the range seen is clipped to it, component by component,
+    so it scores the novelty of the edge, not of a place no move has reached."""
+    seen = SeenRange(2)
+    for x in ([0.0, 0.5], [1.0, -0.5]):
+        seen.add(np.array(x))
+    predicted = np.array([[1.4, 0.2], [-0.3, -2.0]])
+    assert seen.clip(predicted).tolist() == [[1.0, 0.2], [0.0, -0.5]]
+    visited = TrialMemory(4, 2)
+    visited.add(np.array([0.0, 0.0]))
+    raw, clipped = visited.novelty(predicted), visited.novelty(seen.clip(predicted))
+    assert (clipped < raw).all()
+
+
 @pytest.mark.parametrize("shared", [False, True])
 def test_novelty_across_trials_hands_one_memory_to_every_exploration_trial_of_an_epoch(shared, monkeypatch):
     """novelty_across_trials: the exploration trials of a discovery epoch go on from one novelty memory,
@@ -254,7 +266,6 @@ def test_novelty_across_trials_hands_one_memory_to_every_exploration_trial_of_an
 
 def test_feasible_only_chooses_among_goals_reached_from_a_subset_of_the_flags():
     """feasible_only: goal 2, reached only once goals 0 and 1 held, is not tried while goal 1 is false."""
-    import numpy as np
 
     from hgrail.agent.competence import Competence
     from hgrail.agent.subgoal_selector import SubGoalSelector
@@ -290,7 +301,6 @@ def test_feasible_from_common_asks_only_for_the_flags_every_start_shared():
 def test_feasible_explore_draws_past_the_mask_at_its_rate():
     """feasible_explore: at 0 the agent never tries goal 2 before goal 1 holds; at 1 it ignores the mask."""
     import gymnasium as gym
-    import numpy as np
 
     from hgrail.agent.agent import HGrailAgent
     from hgrail.agent.subgoal_selector import SubGoalSelectorConfig
@@ -314,7 +324,6 @@ def test_feasible_explore_draws_past_the_mask_at_its_rate():
 
 def test_a_negative_next_to_a_later_success_takes_its_label():
     """relabel_radius: the goal was reached from there after all; far negatives stay 0."""
-    import numpy as np
 
     from hgrail.agent.experts import ExpertConfig, UtilityModel
 
@@ -327,7 +336,6 @@ def test_a_negative_next_to_a_later_success_takes_its_label():
 def test_slot_dropout_makes_objects_read_absent_in_training_only():
     """slot_dropout: each object's slot (rows of the env's perception_slots) reads the sentinel 0 in a
     share of the minibatch rows close to the setting; the stored perceptions are untouched."""
-    import numpy as np
 
     from hgrail.agent.experts import ExpertConfig, UtilityModel
     from hgrail.envs import make_env
@@ -349,7 +357,6 @@ def test_slot_dropout_makes_objects_read_absent_in_training_only():
 def test_recent_share_draws_from_what_came_after_the_change():
     """recent_share: uniform before any change; with share 1, every minibatch row comes from the
     perceptions stored after the agent saw the scene change."""
-    import numpy as np
 
     from hgrail.agent.experts import ExpertConfig, UtilityModel
 

@@ -24,7 +24,7 @@ from ..seeding import Rngs
 from . import goal_matching
 from .competence import Competence
 from .config import AgentConfig
-from .experts import AntiTrace, CandidatePool, TrialMemory, UtilityModel, WorldModel, brownian
+from .experts import AntiTrace, CandidatePool, SeenRange, TrialMemory, UtilityModel, WorldModel, brownian
 from .goal_discovery import GoalRepresentation, GoalRepresentationMap, detect
 from .goal_matching import holds, lowest_goal
 from .goal_selector import GoalSelector
@@ -120,6 +120,7 @@ class HGrailAgent:
             self.n_obs, self.low.size, config.experts.world_model_ridge, config.experts.world_model_refit,
             config.experts.world_model_interactions)
         self.candidates = self.candidate_pool()
+        self.seen = SeenRange(self.n_obs) if config.experts.novelty_in_seen_range else None
         self.utilities: list[UtilityModel] = []
         self._skills = skills
         self.learning = True
@@ -324,6 +325,8 @@ class HGrailAgent:
         """Intrinsic move: the most novel candidate while learning, a Brownian move when frozen (SPEC §5.7)."""
         if self.learning:
             assert predicted is not None  # always predicted while learning
+            if self.seen is not None:
+                predicted = self.seen.clip(predicted)
             return candidates[int(visited.novelty(predicted).argmax())]
         walk[0], walk[1] = brownian(walk[0], walk[1], self.low, self.high, self.rngs.expert)
         return walk[0]
@@ -395,6 +398,8 @@ class HGrailAgent:
         """Take in an observation; compare frames within a trial only, never across a reset."""
         frame = obs["image"]
         self.x = np.asarray(obs["perception"], dtype=np.float64)
+        if self.seen is not None and self.learning:
+            self.seen.add(self.x)
         if reset:
             self.flags = goal_matching.flags(frame, self.grm.goals, self.config.goal_matching)
         else:

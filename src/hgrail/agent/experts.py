@@ -49,6 +49,12 @@ class ExpertConfig:
     """SPEC §5.9 (off in hgrail-authors): the post-success perception also gets label 1."""
     novelty_memory: int = 200
     """States of the trial kept for novelty search."""
+    novelty_in_seen_range: bool = False
+    """SPEC §5.9 candidate: novelty search scores each candidate's predicted perception clipped, component
+    by component, to the range of the perceptions seen so far. The learned world model extrapolates a move
+    into a wall as if the wall were not there, so a push against it looks novel and the search keeps
+    pushing (measured: 74% of exploration steps at a bound of the workspace); clipped, the push predicts
+    what is already seen (off: SPEC §5.7, the raw prediction)."""
     novelty_across_trials: bool = False
     """SPEC §5.9 candidate: the exploration trials of a discovery epoch share one novelty memory (still
     ``novelty_memory`` states), so each goes where the ones before it did not (off: SPEC §5.7, each trial
@@ -214,6 +220,21 @@ class TrialMemory:
         """:func:`novelty` of ``predicted`` against the kept states."""
         n = min(self._n, len(self._sq))
         return novelty(predicted, self._x[:n], self._sq[:n])
+
+
+class SeenRange:
+    """The range of each perception component over the perceptions seen so far (``novelty_in_seen_range``)."""
+
+    def __init__(self, n_obs: int) -> None:
+        self.low, self.high = np.full(n_obs, np.inf), np.full(n_obs, -np.inf)
+
+    def add(self, x: Array) -> None:
+        np.minimum(self.low, x, out=self.low)
+        np.maximum(self.high, x, out=self.high)
+
+    def clip(self, predicted: Array) -> Array:
+        """``predicted`` with every component kept within the range seen."""
+        return np.clip(predicted, self.low, self.high)
 
 
 class AntiTrace:
