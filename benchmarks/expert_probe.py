@@ -73,14 +73,16 @@ def print_buffer(run: Run, goal: int, name: str) -> None:
                       f"mean label {y[k].mean():.2f}, zeros {int((y[k] == 0).sum()):3d}, mean U {u[k].mean():.2f}")
 
 
-def probe_parser(description: str, goal_help: str) -> argparse.ArgumentParser:
-    """The options every probe takes: which run, trained up to which epoch, and which goal."""
+def probe_parser(description: str, goal_help: str | None) -> argparse.ArgumentParser:
+    """The options every probe takes: which run, trained up to which epoch, and which goal (none with
+    ``goal_help=None``)."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--scenario", default="rldm2025-tabletop")
     parser.add_argument("--system", default="hgrail")
     parser.add_argument("--seed", type=int, default=10)
     parser.add_argument("--epoch", type=int, required=True, help="train up to this epoch first")
-    parser.add_argument("--goal", required=True, help=goal_help)
+    if goal_help is not None:
+        parser.add_argument("--goal", required=True, help=goal_help)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     return parser
 

@@ -51,10 +51,9 @@ class ExpertConfig:
     """States of the trial kept for novelty search."""
     novelty_in_seen_range: bool = False
     """SPEC §5.9 candidate: novelty search scores each candidate's predicted perception clipped, component
-    by component, to the range of the perceptions seen so far. The learned world model extrapolates a move
-    into a wall as if the wall were not there, so a push against it looks novel and the search keeps
-    pushing (measured: 74% of exploration steps at a bound of the workspace); clipped, the push predicts
-    what is already seen (off: SPEC §5.7, the raw prediction)."""
+    by component, to the range of the perceptions seen so far, so a push against a wall of the workspace,
+    which the learned world model extrapolates past the wall, no longer looks novel (off: SPEC §5.7, the
+    raw prediction)."""
     novelty_across_trials: bool = False
     """SPEC §5.9 candidate: the exploration trials of a discovery epoch share one novelty memory (still
     ``novelty_memory`` states), so each goes where the ones before it did not (off: SPEC §5.7, each trial
