@@ -13,7 +13,7 @@ import argparse
 import os
 import resource
 
-from reproduce_speed import cpu_counters, steal_share  # this folder's helpers (run as a script)
+from reproduce_speed import cpu_counters, steal_share, yardstick  # this folder's helpers (run as a script)
 
 from hgrail.config import ExperimentConfig, system_config
 from hgrail.experiment.driver import run_experiment
@@ -43,6 +43,7 @@ def main() -> None:
     print(f"steps              {steps:8,d}     ({result.env_steps:,} training + {result.eval_steps:,} evaluation)")
     print(f"agent+env loop     {steps / result.wall_time:8,.0f} steps/s")
     print(f"peak memory (RSS)  {peak_mib:8.0f} MiB")
+    print(f"yardstick          {yardstick()}")
 
 
 if __name__ == "__main__":

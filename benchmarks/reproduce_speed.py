@@ -18,6 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from hgrail.cli import main as hgrail
 
 
@@ -36,6 +38,23 @@ def steal_share(before: list[int] | None, after: list[int] | None) -> str:
     delta = [b - a for a, b in zip(before, after)]
     total = sum(delta[:8])  # user nice system idle iowait irq softirq steal (guest time is inside user)
     return f"{100 * delta[7] / total:.0f}%" if total else "n/a"
+
+
+def yardstick() -> str:
+    """CPU seconds of a fixed workload on this core now: a pure-Python loop and small matrix products, the
+    agent's two kinds of work. On a shared VM the same code ran 1.8x slower on one day than another with
+    no time stolen (40.7 s against 72-88 s for one run, docs/results/README.md), so figures from two
+    sessions compare only beside this."""
+    x, w = np.ones((32, 30)), np.ones((30, 64))
+    start = time.process_time()
+    total = 0
+    for i in range(3_000_000):
+        total += i
+    loop = time.process_time() - start
+    for _ in range(50_000):
+        x @ w
+    matmul = time.process_time() - start - loop
+    return f"{loop + matmul:.2f} CPU s (Python loop {loop:.2f} s, small matrix products {matmul:.2f} s)"
 
 
 def main() -> None:
@@ -68,6 +87,7 @@ def main() -> None:
     cpu = children.children_user + children.children_system
     print(f"  workers' CPU time {cpu / 60:.1f} min ({cpu / max(t_runs, 1e-9):.2f} cores busy on average); "
           f"CPU time stolen by the hypervisor during the runs: {stolen}")
+    print(f"  yardstick of this machine now: {yardstick()}")
     print(f"experiment folder: {out}")
 
 
