@@ -66,14 +66,15 @@ def main() -> None:
     env = run.env.unwrapped
     lit = [b for b in args.lit.split(",") if b]
     home = {o.name: o.position for o in env.scenario.objects}
-    near = {name: 0 for name in reach(env)}
+    reaches = reach(env)
+    near = {name: 0 for name in reaches}
     paths, changed = [], 0
     for _ in range(args.trials):
         start_scene(run, lit, args.held)
         path, flag = traced_trial(run)
         paths.append(path)
         changed += flag
-        for name, (radius, height) in reach(env).items():
+        for name, (radius, height) in reaches.items():
             d = np.hypot(path[:, 0] - home[name][0], path[:, 1] - home[name][1])
             near[name] += bool(((d <= radius) & (path[:, 2] <= height)).any())
     p = np.concatenate(paths)

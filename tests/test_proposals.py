@@ -89,7 +89,6 @@ def test_replay_carries_value_back_along_a_chain():
         sel.add_goal()
     for state, sub, nxt in ((0, 0, 0b001), (0b001, 1, 0b011), (0b011, 2, 0b111)):
         sel.remember(2, state, sub, 1.0, nxt)
-
     sel.replay(np.random.default_rng(0))
     assert sel.row(2, 0b011)[2] > 0.5  # the rewarded step
     assert sel.row(2, 0)[0] > 0.05  # two steps back, reached only by replay
@@ -99,7 +98,6 @@ def test_replay_carries_value_back_along_a_chain():
 def test_a_component_that_never_varied_has_no_say_until_it_does():
     """unseen_inputs_silent: an object absent from every trace (its slot constant) gets zero weight and
     no gradient; once it varies it starts from zero (U continuous) and learns."""
-
     from hgrail.agent.experts import ExpertConfig, UtilityModel
 
     rng = np.random.default_rng(0)
@@ -120,7 +118,6 @@ def test_a_component_that_never_varied_has_no_say_until_it_does():
 
 
 def test_two_step_predictions_match_one_step_predictions_from_each_state():
-
     from hgrail.agent.experts import WorldModel
 
     rng = np.random.default_rng(0)
@@ -138,7 +135,6 @@ def test_two_step_predictions_match_one_step_predictions_from_each_state():
 def test_negatives_live_in_their_own_ring():
     """negative_memory: anti-trace negatives never take the place of success traces, the newest are
     kept, and training sees them (U falls at a perception labelled 0 often enough)."""
-
     from hgrail.agent.experts import ExpertConfig, UtilityModel
 
     u = UtilityModel(2, ExpertConfig(negative_memory=4), np.random.default_rng(1))
@@ -252,7 +248,7 @@ def test_novelty_across_trials_hands_one_memory_to_every_exploration_trial_of_an
 
     def spy(self, env, subgoal, top, visited=None):
         if subgoal is None:
-            memories.append((visited, visited._n if visited is not None else 0))
+            memories.append((visited, visited._n))
         return original(self, env, subgoal, top, visited)
 
     monkeypatch.setattr(HGrailAgent, "run_trial", spy)
@@ -266,7 +262,6 @@ def test_novelty_across_trials_hands_one_memory_to_every_exploration_trial_of_an
 
 def test_feasible_only_chooses_among_goals_reached_from_a_subset_of_the_flags():
     """feasible_only: goal 2, reached only once goals 0 and 1 held, is not tried while goal 1 is false."""
-
     from hgrail.agent.competence import Competence
     from hgrail.agent.subgoal_selector import SubGoalSelector
 
@@ -324,7 +319,6 @@ def test_feasible_explore_draws_past_the_mask_at_its_rate():
 
 def test_a_negative_next_to_a_later_success_takes_its_label():
     """relabel_radius: the goal was reached from there after all; far negatives stay 0."""
-
     from hgrail.agent.experts import ExpertConfig, UtilityModel
 
     u = UtilityModel(2, ExpertConfig(relabel_radius=0.1), np.random.default_rng(0))
@@ -336,7 +330,6 @@ def test_a_negative_next_to_a_later_success_takes_its_label():
 def test_slot_dropout_makes_objects_read_absent_in_training_only():
     """slot_dropout: each object's slot (rows of the env's perception_slots) reads the sentinel 0 in a
     share of the minibatch rows close to the setting; the stored perceptions are untouched."""
-
     from hgrail.agent.experts import ExpertConfig, UtilityModel
     from hgrail.envs import make_env
 
@@ -357,7 +350,6 @@ def test_slot_dropout_makes_objects_read_absent_in_training_only():
 def test_recent_share_draws_from_what_came_after_the_change():
     """recent_share: uniform before any change; with share 1, every minibatch row comes from the
     perceptions stored after the agent saw the scene change."""
-
     from hgrail.agent.experts import ExpertConfig, UtilityModel
 
     u = UtilityModel(1, ExpertConfig(recent_share=1.0, buffer_size=200), np.random.default_rng(0))
