@@ -633,6 +633,14 @@ def test_novelty_by_hand():
     assert novelty(np.zeros((1, 3)), np.zeros((4, 3))).tolist() == [0.0]
 
 
+def test_novelty_of_the_nearest_neighbours_by_hand():
+    predicted = np.array([[0.0, 0.0]])
+    visited = np.array([[3.0, 4.0], [0.0, 1.0], [0.0, 16.0]])  # distances 5, 1, 16
+    np.testing.assert_allclose(novelty(predicted, visited, neighbours=2), [(1.0 + math.sqrt(5.0)) / 2], rtol=1e-9)
+    assert novelty(predicted, visited, neighbours=3).tolist() == novelty(predicted, visited).tolist()
+    assert novelty(predicted, visited, neighbours=9).tolist() == novelty(predicted, visited).tolist()
+
+
 def test_trial_memory_keeps_the_last_states_bit_for_bit():
     rng = np.random.default_rng(19)
     states, predicted = rng.normal(size=(12, 5)), rng.normal(size=(30, 5))

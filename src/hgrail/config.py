@@ -29,6 +29,7 @@ AUTHORS: dict[str, Any] = {
     "experts.label_by_path": False,
     "experts.train_batches": 16,
     "experts.hidden": 32,
+    "experts.novelty_neighbours": 0,
     "subgoal_selector.learn_all_top_goals": False,
     "subgoal_selector.replay": 0,
     "subgoal_selector.tau_max": 0.6,

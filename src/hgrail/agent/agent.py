@@ -203,7 +203,7 @@ class HGrailAgent:
             else:  # then explore
                 returned = True
                 if explored is None or not cfg.experts.novelty_across_trials:
-                    explored = TrialMemory(cfg.experts.novelty_memory, self.n_obs)
+                    explored = self._novelty_memory(None)
                 record.trials.append(self.run_trial(env, None, None, explored))
         record.discoveries = self._discoveries
         if self.learning:
@@ -236,7 +236,7 @@ class HGrailAgent:
         ``visited``: the novelty memory to go on from (a new one by default)."""
         cfg = self.config.experts
         start = self.flags
-        visited = visited or TrialMemory(cfg.novelty_memory, self.n_obs)  # read only while learning
+        visited = visited or self._novelty_memory(subgoal)  # read only while learning
         trace: list[NDArray[np.float64]] = [self.x]
         moves: list[float] = []  # the length of each step in full-speed moves (1 on a 1-D action space)
         utility = self.utilities[subgoal] if subgoal is not None else None
@@ -283,6 +283,12 @@ class HGrailAgent:
                                                                               in_control, trace))
             self._learn(start, subgoal, top, attempt, trace, moves, dead_end)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
+
+    def _novelty_memory(self, subgoal: int | None) -> TrialMemory:
+        """A trial's memory for novelty search: of the nearest states in discovery's own exploration trials
+        (SPEC §5.9, ``novelty_neighbours``), of all of them in a sub-goal's trial (SPEC §5.7)."""
+        cfg = self.config.experts
+        return TrialMemory(cfg.novelty_memory, self.n_obs, cfg.novelty_neighbours if subgoal is None else 0)
 
     def _dead_end(self, subgoal: int | None, start: int, stall: NDArray[np.float64] | None, reached: bool,
                   in_control: bool, trace: list[NDArray[np.float64]]) -> NDArray[np.float64] | None:

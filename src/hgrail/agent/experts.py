@@ -49,6 +49,13 @@ class ExpertConfig:
     """SPEC §5.9 (off in hgrail-authors): the post-success perception also gets label 1."""
     novelty_memory: int = 200
     """States of the trial kept for novelty search."""
+    novelty_neighbours: int = 5
+    """SPEC §5.9 (0 in hgrail-authors): the exploration trials of a discovery epoch (no sub-goal) score a
+    candidate by the mean distance^0.5 to the ``novelty_neighbours`` nearest states of the trial, the
+    sparseness of Lehman & Stanley's novelty search (2011), not to all of them: the point farthest from
+    all a trial visited lies on a wall of the workspace, where three quarters of their steps went.
+    Exploration within a sub-goal's trial (before the trace gate, after an anti-trace) keeps the mean
+    over all (SPEC §5.7; 0: all, in every trial)."""
     novelty_in_seen_range: bool = False
     """SPEC §5.9 candidate: novelty search scores each candidate's predicted perception clipped, component
     by component, to the range of the perceptions seen so far, so a push against a wall of the workspace,
@@ -153,9 +160,10 @@ class ExpertConfig:
                              "anti_trace_patience >= 1, min_traces >= 1")
         if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1 \
                 or self.negative_memory < 0 or not 0 <= self.slot_dropout < 1 or not 0 <= self.recent_share <= 1 \
-                or self.input_gain <= 0:
+                or self.input_gain <= 0 or self.novelty_neighbours < 0:
             raise ValueError("experts: hidden >= 1, learning_rate > 0, buffer_size >= 32, world_model_refit >= 1, "
-                             "negative_memory >= 0, slot_dropout in [0, 1), recent_share in [0, 1], input_gain > 0")
+                             "negative_memory >= 0, slot_dropout in [0, 1), recent_share in [0, 1], input_gain > 0, "
+                             "novelty_neighbours >= 0")
 
 
 def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator) -> Array:
@@ -187,8 +195,9 @@ class CandidatePool:
         return self._pool[self._next - 1]
 
 
-def novelty(predicted: Array, visited: Array, visited_sq: Array | None = None) -> Array:
-    """Mean of distance^0.5 from each predicted perception (rows) to the visited ones.
+def novelty(predicted: Array, visited: Array, visited_sq: Array | None = None, neighbours: int = 0) -> Array:
+    """Mean of distance^0.5 from each predicted perception (rows) to the visited ones (with ``neighbours``,
+    to that many nearest ones).
 
     ``visited_sq`` (the visited rows' squared norms) may be passed in when the caller keeps them.
     """
@@ -196,16 +205,18 @@ def novelty(predicted: Array, visited: Array, visited_sq: Array | None = None) -
         visited_sq = np.einsum("ij,ij->i", visited, visited)
     d2 = np.einsum("ij,ij->i", predicted, predicted)[:, None] + visited_sq
     d2 -= (2.0 * predicted) @ visited.T  # doubling is exact: the same bits as 2 * (P @ V.T), fewer flops
-    return np.sqrt(np.sqrt(np.maximum(d2, 0.0, out=d2), out=d2), out=d2).sum(axis=1) / visited.shape[0]
+    if 0 < neighbours < d2.shape[1]:
+        d2 = np.partition(d2, neighbours - 1, axis=1)[:, :neighbours]
+    return np.sqrt(np.sqrt(np.maximum(d2, 0.0, out=d2), out=d2), out=d2).sum(axis=1) / d2.shape[1]
 
 
 class TrialMemory:
     """The last ``size`` states of a trial, for novelty search, with their squared norms kept as they come."""
 
-    def __init__(self, size: int, n_obs: int) -> None:
+    def __init__(self, size: int, n_obs: int, neighbours: int = 0) -> None:
         self._x = np.empty((size, n_obs))
         self._sq = np.empty(size)
-        self._n = 0
+        self._n, self.neighbours = 0, neighbours
 
     def add(self, x: Array) -> None:
         """Remember ``x`` (the oldest state goes once ``size`` are kept)."""
@@ -218,7 +229,7 @@ class TrialMemory:
     def novelty(self, predicted: Array) -> Array:
         """:func:`novelty` of ``predicted`` against the kept states."""
         n = min(self._n, len(self._sq))
-        return novelty(predicted, self._x[:n], self._sq[:n])
+        return novelty(predicted, self._x[:n], self._sq[:n], self.neighbours)
 
 
 class SeenRange:
