@@ -185,9 +185,10 @@ def test_every_5_9_setting_is_tested_alone():
     assert documented == set(AUTHORS) | set(CANDIDATES)
 
 
-# Rules of the dead-end choice that wait for events a short run does not meet (none in 200 epochs): their own
-# tests in test_expert_rules.py drive HGrailAgent._dead_end directly.
-DEAD_END_RULES = {"experts.explored_stall_negatives", "experts.other_goal_dead_ends", "experts.other_goal_unrecovered"}
+# Rules of the dead-end choice that wait for events a short run does not meet (none in the 40 epochs of the test
+# below; the first three none in 200): their own tests in test_expert_rules.py drive HGrailAgent._dead_end directly.
+DEAD_END_RULES = {"experts.explored_stall_negatives", "experts.other_goal_dead_ends", "experts.other_goal_unrecovered",
+                  "experts.other_goal_negatives"}
 
 
 @pytest.mark.parametrize("key", [k for k in CANDIDATES if k not in DEAD_END_RULES])
