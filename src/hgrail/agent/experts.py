@@ -4,7 +4,8 @@ A shared **world model** predicts the next perception for a candidate action; ea
 model** U_g (a small MLP, perception -> [0, 1]) scores predicted perceptions by how likely they lead to
 g. At each step the expert samples ``n_candidates`` actions and takes the best; it is *in control*
 when the best U_g reaches ``certainty_threshold``, otherwise it explores by novelty (the candidate whose
-predicted perception is farthest from the trial's states, mean distance^0.5). An anti-trace (in control
+predicted perception is farthest from the trial's states, mean distance^0.5; in a discovery epoch's
+exploration trials, from the ``novelty_neighbours`` nearest of them). An anti-trace (in control
 for more than 2 steps and U_g of the perception reached did not increase) ends the trial as a failure
 (SPEC §5.7), or, while learning, hands its rest to novelty search (``explore_after_anti_trace``).
 U_g is trusted only once it holds ``min_traces`` success traces (the authors scale a map's certainty by
