@@ -261,6 +261,26 @@ def test_novelty_across_trials_hands_one_memory_to_every_exploration_trial_of_an
         assert len({id(m) for m, _ in memories}) == len(memories) and all(n == 0 for _, n in memories)
 
 
+def test_nearest_neighbour_novelty_only_in_discovery_exploration_trials(monkeypatch):
+    """novelty_neighbours: a discovery epoch's exploration trials score novelty against the 5 nearest states;
+    a sub-goal's trial (an expert before its trace gate, or after an anti-trace) against all of them."""
+    from hgrail.agent.agent import HGrailAgent
+    from hgrail.experiment.driver import Run
+
+    run = Run(ExperimentConfig(epochs=30))
+    kinds = set()
+    original = HGrailAgent._novelty_memory
+
+    def spy(self, subgoal):
+        memory = original(self, subgoal)
+        kinds.add((subgoal is None, memory.neighbours))
+        return memory
+
+    monkeypatch.setattr(HGrailAgent, "_novelty_memory", spy)
+    while run.epoch < 30:
+        run.step()
+    assert kinds == {(True, 5), (False, 0)}
+
 def test_feasible_only_chooses_among_goals_reached_from_a_subset_of_the_flags():
     """feasible_only: goal 2, reached only once goals 0 and 1 held, is not tried while goal 1 is false."""
     from hgrail.agent.competence import Competence
