@@ -203,7 +203,7 @@ def test_each_candidate_left_off_is_live_when_switched_on(key):
             return run_experiment(ExperimentConfig(epochs=40, eval_every=20, eval_epochs=2, agent=agent)).evaluation
         assert tests(on) != tests(AgentConfig())
         return
-    epochs = 80 if key == "goal_selector.uncounted_no_gain" else 40  # needs a top goal out of reach
+    epochs = 120 if key == "goal_selector.uncounted_no_gain" else 40  # needs a top goal out of reach
     assert _epochs(on, epochs) != _epochs(AgentConfig(), epochs)
 
 
