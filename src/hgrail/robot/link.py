@@ -234,7 +234,10 @@ class URLink:
                                  "check the payload, the speed slider and the safety limits, then resume")
 
     def _raise_stop(self, fallback: str) -> None:
-        why = self.stopped() or fallback
+        why = self.stopped()
+        if not why:  # a refused move can come back before the RTDE package that shows the stop behind it
+            self.fresh()
+            why = self.stopped() or fallback
         raise SafetyStop(f"{why} at tool position {_xyz(self.tcp())}")
 
     def set_lights(self, outputs: dict[int, bool]) -> None:
