@@ -281,6 +281,7 @@ def test_nearest_neighbour_novelty_only_in_discovery_exploration_trials(monkeypa
         run.step()
     assert kinds == {(True, 5), (False, 0)}
 
+
 def test_feasible_only_chooses_among_goals_reached_from_a_subset_of_the_flags():
     """feasible_only: goal 2, reached only once goals 0 and 1 held, is not tried while goal 1 is false."""
     from hgrail.agent.competence import Competence
