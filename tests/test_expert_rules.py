@@ -69,7 +69,7 @@ def test_success_trace_excludes_the_post_success_state():
     agent, _ = _agent()
     trace = [np.full(agent.n_obs, float(k)) for k in range(20)]
     agent.flags = 0b1  # G1 became true at the last step
-    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, stall=None)
+    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, stall=None, action=np.zeros(3))
     u, length = agent.utilities[0], agent.config.experts.trace_length
     assert u.n_traces == 1 and u._n == length
     np.testing.assert_array_equal(u._x[:length, 0], np.arange(20 - 1 - length, 19))  # states 4..18, not 19
@@ -81,9 +81,26 @@ def test_path_labels_count_full_speed_moves():
     agent, _ = _agent(**{"experts.label_by_path": True})
     trace = [np.full(agent.n_obs, float(k)) for k in range(20)]
     agent.flags = 0b1
-    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, stall=None)
+    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, stall=None, action=np.zeros(3))
     u, length = agent.utilities[0], agent.config.experts.trace_length
     np.testing.assert_allclose(u._y[:length], 1.0 - 0.5 * np.arange(length)[::-1] / length)
+
+
+def test_the_predicted_outcome_of_the_successful_move_joins_the_trace_at_1():
+    """label_predicted_success: U_g also learns the perception the world model predicted for the last move
+    (what the expert scores), not only the perception reached, which shows the goal's own effect."""
+    agent, _ = _agent(**{"experts.label_predicted_success": True})
+    rng = np.random.default_rng(0)
+    for _ in range(agent.config.experts.world_model_refit):  # one refit: a model that is not the identity
+        x = rng.uniform(-1, 1, agent.n_obs)
+        agent.world_model.learn(x, rng.uniform(-1, 1, 3), x + rng.normal(0, 0.1, agent.n_obs))
+    trace = [np.full(agent.n_obs, float(k)) for k in range(20)]
+    agent.flags, action = 0b1, np.array([0.3, 0.0, -0.6])
+    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, stall=None, action=action)
+    u, length = agent.utilities[0], agent.config.experts.trace_length
+    assert u.n_traces == 1 and u._n == length + 1
+    np.testing.assert_array_equal(u._x[length], agent.world_model.predict(trace[-2], action[None])[0])
+    assert u._y[length] == 1.0 and not np.array_equal(u._x[length], trace[-1])
 
 
 def test_timeout_stores_no_negative():
@@ -163,6 +180,6 @@ def test_other_goal_negative_waits_for_the_epoch_and_goes_if_the_goal_comes_back
     assert u._n == 1 and u._y[0] == 0.0  # not reached again: the perception before the wrong move, at 0
     agent._judged_now(0, start, None, trace[0])
     agent.flags = 0b11  # then G1 came true in a later trial of the epoch
-    agent._learn_experts(0b10, 0, 0b01, [agent.x] * 3, [1.0, 1.0], None)
+    agent._learn_experts(0b10, 0, 0b01, [agent.x] * 3, [1.0, 1.0], None, np.zeros(3))
     agent._store_unrecovered()
     assert u._n == 3 and (u._y[1:3] > 0).all()  # only the success trace (two states) was added

@@ -23,6 +23,7 @@ __all__ = ["AgentConfig", "ExperimentConfig", "AUTHORS", "SYSTEMS", "system_conf
 AUTHORS: dict[str, Any] = {
     "experts.world_model_interactions": False,
     "experts.label_success_state": False,
+    "experts.label_predicted_success": False,
     "experts.relabel_radius": 0.0,
     "experts.anti_trace_patience": 1,
     "experts.explore_after_anti_trace": False,

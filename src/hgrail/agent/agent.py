@@ -281,7 +281,7 @@ class HGrailAgent:
         if self.learning:
             dead_end = self._judged_now(subgoal, start, stall, self._dead_end(subgoal, start, stall, reached,
                                                                               in_control, trace))
-            self._learn(start, subgoal, top, attempt, trace, moves, dead_end)
+            self._learn(start, subgoal, top, attempt, trace, moves, dead_end, action)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
 
     def _novelty_memory(self, subgoal: int | None) -> TrialMemory:
@@ -339,10 +339,12 @@ class HGrailAgent:
 
     # ============================================================================================
     def _learn(self, start: int, subgoal: int | None, top: int | None, attempt: float,
-               trace: list[NDArray[np.float64]], moves: list[float], stall: NDArray[np.float64] | None) -> None:
-        """Update the experts, competence, the Sub-Goal and Goal Selectors, and the archive."""
+               trace: list[NDArray[np.float64]], moves: list[float], stall: NDArray[np.float64] | None,
+               action: NDArray[np.float64]) -> None:
+        """Update the experts, competence, the Sub-Goal and Goal Selectors, and the archive (``action``: the
+        trial's last move)."""
         newly = self.flags & ~start
-        self._learn_experts(start, subgoal, newly, trace, moves, stall)
+        self._learn_experts(start, subgoal, newly, trace, moves, stall, action)
         credited = [(subgoal, attempt)] if subgoal is not None else []
         if self.config.competence.credit_exploration:  # SPEC §5.9: a goal met while not its own expert's 0.5
             credited += [(g, 0.5) for g in range(len(self.grm)) if holds(newly, g) and g != subgoal]
@@ -358,7 +360,7 @@ class HGrailAgent:
         self.state_selector.add(self.flags)
 
     def _learn_experts(self, start: int, subgoal: int | None, newly: int, trace: list[NDArray[np.float64]],
-                       moves: list[float], stall: NDArray[np.float64] | None) -> None:
+                       moves: list[float], stall: NDArray[np.float64] | None, action: NDArray[np.float64]) -> None:
         """Success traces for every goal that became true; the anti-trace of the sub-goal (SPEC §5.7)."""
         cfg = self.config.experts
         if newly:
@@ -370,6 +372,9 @@ class HGrailAgent:
             labels = 1.0 - np.append(np.cumsum(path[::-1])[::-1], 0.0) / cfg.trace_length
             if cfg.label_success_state:
                 before, labels = np.vstack((before, trace[-1])), np.append(labels, 1.0)
+            if cfg.label_predicted_success:  # what U_g is asked about when choosing that move
+                predicted = self.world_model.predict(trace[-2], action[None])
+                before, labels = np.vstack((before, predicted)), np.append(labels, 1.0)
             for g in range(len(self.grm)):
                 if holds(newly, g):
                     self.utilities[g].add_trace(before, labels)

@@ -48,6 +48,10 @@ class ExpertConfig:
     do not spread low labels over the place where the goal is one short move away."""
     label_success_state: bool = True
     """SPEC §5.9 (off in hgrail-authors): the post-success perception also gets label 1."""
+    label_predicted_success: bool = True
+    """SPEC §5.9 (off in hgrail-authors): the world model's prediction of the successful move's outcome also
+    gets label 1. The expert scores candidates by U_g of *predicted* perceptions, which never show the goal's own effect
+    (the post-success perception does), so without it U_g may peak centimetres from where the goal happens."""
     novelty_memory: int = 200
     """States of the trial kept for novelty search."""
     novelty_neighbours: int = 5
