@@ -8,6 +8,7 @@ bin. It reads the env's state and the goal map (ground truth) to show them, so i
 part of the agent. This is how the hovering and the dips of U_g in docs/results/dev/README.md were seen.
 
     python benchmarks/expert_probe.py --seed 10 --epoch 100 --goal G2 --object green
+    python benchmarks/expert_probe.py --seed 14 --epoch 150 --goal G3 --object blue --map
     python benchmarks/expert_probe.py --scenario docs/results/dev/dev-101.toml --seed 10 --epoch 300 \\
         --goal G1 --object button_1 --set agent.experts.lookahead=true
 """
@@ -26,14 +27,18 @@ DISTANCES = (0.0, 0.02, 0.04, 0.06, 0.08, 0.12, 0.2, 1.0)
 HEIGHTS = (0.0, 0.025, 0.05, 0.08, 0.4)
 
 
-def print_steps(run: Run, names: dict[int, str]) -> None:
-    """Wrap the agent's trials so that every step of the next epochs is printed."""
+def print_steps(run: Run, names: dict[int, str], map_of: tuple[int, str] | None = None) -> None:
+    """Wrap the agent's trials so that every step of the next epochs is printed; with ``map_of`` (goal,
+    object), also U_g around the object at the start of the first trial of that goal's expert."""
     env, original = run.env.unwrapped, HGrailAgent.run_trial
+    pending = [map_of] if map_of else []
 
     def run_trial(agent, env_, subgoal, top):
         utility = agent.utilities[subgoal] if subgoal is not None else None
         print(f" trial: sub-goal {names.get(subgoal, 'explore')}, flags {agent.flags:b}, "
               f"trusted {utility is not None and utility.trusted}")
+        if pending and subgoal == pending[0][0]:
+            print_map(run, *pending.pop())
         step = env_.step
 
         def traced(action):
@@ -73,6 +78,25 @@ def print_buffer(run: Run, goal: int, name: str) -> None:
                       f"mean label {y[k].mean():.2f}, zeros {int((y[k] == 0).sum()):3d}, mean U {u[k].mean():.2f}")
 
 
+def print_map(run: Run, goal: int, name: str, height: float = 0.005, half: float = 0.1) -> None:
+    """U_g over a 1 cm grid of the table plane at ``height``, within ``half`` of the object ``name`` (a
+    substring), the rest of the scene as it is now; and where U_g peaks."""
+    env, utility = run.env.unwrapped, run.agent.utilities[goal]
+    j = next(i for i, n in enumerate(env.contract.names) if name in n)
+    centre = env._obj_pos[j, :2]
+    offsets = np.arange(-half, half + 1e-9, 0.01)
+    print(f"U_g x 100 at z = {height} m around {env.contract.names[j]} at {np.round(centre, 3)} "
+          f"(columns: x offset, rows: y offset, cm)")
+    print("      " + "".join(f"{100 * dx:4.0f}" for dx in offsets))
+    best = (-1.0, 0.0, 0.0)
+    for dy in offsets[::-1]:
+        ees = np.array([[centre[0] + dx, centre[1] + dy, height] for dx in offsets])
+        u = utility(env.contract.perceptions(env._obj_pos, ees, env._scale, env._tail))
+        best = max(best, (float(u.max()), float(offsets[u.argmax()]), float(dy)))
+        print(f"{100 * dy:5.0f} " + "".join(f"{100 * v:4.0f}" for v in u))
+    print(f"peak U_g {best[0]:.2f} at {100 * np.hypot(best[1], best[2]):.1f} cm from the object's centre")
+
+
 def probe_parser(description: str, goal_help: str | None) -> argparse.ArgumentParser:
     """The options every probe takes: which run, trained up to which epoch, and which goal (none with
     ``goal_help=None``)."""
@@ -109,12 +133,14 @@ def main() -> None:
     parser = probe_parser(__doc__.splitlines()[0], "ground-truth goal to test, e.g. G2")
     parser.add_argument("--object", help="object (name or part of it) to bin the expert's buffer around")
     parser.add_argument("--tests", type=int, default=2, help="frozen test epochs to print")
+    parser.add_argument("--map", action="store_true",
+                        help="with --object: U_g around the object when the goal's expert first starts a trial")
     args = parser.parse_args()
     run, goal = trained_run(args)
     names = run.result.goal_map
     if args.object:
         print_buffer(run, goal, args.object)
-    print_steps(run, names)
+    print_steps(run, names, (goal, args.object) if args.map and args.object else None)
     with run.agent.frozen(run.eval_rngs, run.eval_candidates):
         for _ in range(args.tests):
             print("reached" if run.agent.run_epoch(run.env, args.epoch, top=goal).success else "failed")
