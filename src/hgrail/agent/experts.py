@@ -50,8 +50,9 @@ class ExpertConfig:
     """SPEC §5.9 (off in hgrail-authors): the post-success perception also gets label 1."""
     label_predicted_success: bool = True
     """SPEC §5.9 (off in hgrail-authors): the world model's prediction of the successful move's outcome also
-    gets label 1. The expert scores candidates by U_g of *predicted* perceptions, which hardly show the goal's own effect
-    (the post-success perception does), so without it U_g may peak centimetres from where the goal happens."""
+    gets label 1. The expert scores candidates by U_g of *predicted* perceptions, which hardly show the
+    goal's own effect (the post-success perception does), so without it U_g may peak centimetres from
+    where the goal happens."""
     novelty_memory: int = 200
     """States of the trial kept for novelty search."""
     novelty_neighbours: int = 5
