@@ -136,11 +136,13 @@ def main() -> None:
     parser.add_argument("--map", action="store_true",
                         help="with --object: U_g around the object when the goal's expert first starts a trial")
     args = parser.parse_args()
+    if args.map and not args.object:
+        parser.error("--map needs --object (the object to map U_g around), e.g. --object blue")
     run, goal = trained_run(args)
     names = run.result.goal_map
     if args.object:
         print_buffer(run, goal, args.object)
-    print_steps(run, names, (goal, args.object) if args.map and args.object else None)
+    print_steps(run, names, (goal, args.object) if args.map else None)
     with run.agent.frozen(run.eval_rngs, run.eval_candidates):
         for _ in range(args.tests):
             print("reached" if run.agent.run_epoch(run.env, args.epoch, top=goal).success else "failed")
