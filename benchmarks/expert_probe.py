@@ -60,11 +60,16 @@ def print_steps(run: Run, names: dict[int, str], map_of: tuple[int, str] | None 
     HGrailAgent.run_trial = run_trial
 
 
+def object_index(env, name: str) -> int:
+    """The row of the first object whose name contains ``name``."""
+    return next(i for i, n in enumerate(env.contract.names) if name in n)
+
+
 def print_buffer(run: Run, goal: int, name: str) -> None:
     """The expert's labelled perceptions binned by distance to the object ``name`` (a substring)."""
     env, utility = run.env.unwrapped, run.agent.utilities[goal]
     names = env.contract.names
-    j = next(i for i, n in enumerate(names) if name in n)
+    j = object_index(env, name)
     size = min(utility._n, utility.config.buffer_size)
     x, y = utility._x[:size], utility._y[:size]
     rel = x[:, 3 * j:3 * j + 3] / env.contract.inv_extent  # object minus end effector, metres
@@ -82,7 +87,7 @@ def print_map(run: Run, goal: int, name: str, height: float = 0.005, half: float
     """U_g over a 1 cm grid of the table plane at ``height``, within ``half`` of the object ``name`` (a
     substring), the rest of the scene as it is now; and where U_g peaks."""
     env, utility = run.env.unwrapped, run.agent.utilities[goal]
-    j = next(i for i, n in enumerate(env.contract.names) if name in n)
+    j = object_index(env, name)
     centre = env._obj_pos[j, :2]
     offsets = np.arange(-half, half + 1e-9, 0.01)
     print(f"U_g x 100 at z = {height} m around {env.contract.names[j]} at {np.round(centre, 3)} "
