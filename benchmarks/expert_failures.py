@@ -35,8 +35,8 @@ def main() -> None:
     endings: collections.Counter = collections.Counter()
     original = HGrailAgent.run_trial
 
-    def run_trial(agent, env, subgoal, top):  # count how frozen test trials end
-        record = original(agent, env, subgoal, top)
+    def run_trial(agent, env, subgoal, top, visited=None):  # count how frozen test trials end
+        record = original(agent, env, subgoal, top, visited)
         if not agent.learning and subgoal is not None:
             if holds(record.end, subgoal):
                 why = "reached"

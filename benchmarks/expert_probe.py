@@ -33,7 +33,7 @@ def print_steps(run: Run, names: dict[int, str], map_of: tuple[int, str] | None 
     env, original = run.env.unwrapped, HGrailAgent.run_trial
     pending = [map_of] if map_of else []
 
-    def run_trial(agent, env_, subgoal, top):
+    def run_trial(agent, env_, subgoal, top, visited=None):
         utility = agent.utilities[subgoal] if subgoal is not None else None
         print(f" trial: sub-goal {names.get(subgoal, 'explore')}, flags {agent.flags:b}, "
               f"trusted {utility is not None and utility.trusted}")
@@ -53,7 +53,7 @@ def print_steps(run: Run, names: dict[int, str], map_of: tuple[int, str] | None 
 
         env_.step = traced
         try:
-            return original(agent, env_, subgoal, top)
+            return original(agent, env_, subgoal, top, visited)
         finally:
             del env_.step
 

@@ -32,9 +32,9 @@ def watch_trials(run: Run, goal: str, name: str, since: int) -> list[tuple]:
     contract = env.contract
     j, n, b = contract.names.index(name), len(contract.names), len(contract.buttons)
 
-    def run_trial(agent, env_, subgoal, top):
+    def run_trial(agent, env_, subgoal, top, visited=None):
         if not (run.result.goal_map.get(subgoal) == goal and agent.learning and run.epoch >= since):
-            return original(agent, env_, subgoal, top)
+            return original(agent, env_, subgoal, top, visited)
         lit = "".join(str(int(v)) for v in agent.x[4 * n:4 * n + b])
         seen, step = [agent.x], env_.step
 
@@ -45,7 +45,7 @@ def watch_trials(run: Run, goal: str, name: str, since: int) -> list[tuple]:
 
         env_.step = traced
         try:
-            record = original(agent, env_, subgoal, top)
+            record = original(agent, env_, subgoal, top, visited)
         finally:
             del env_.step
         x = seen[-2] if record.attempt else seen[-1]

@@ -161,3 +161,17 @@ def test_ablation_presets():
 def test_unknown_system():
     with pytest.raises(ConfigError, match="grail-9000"):
         system_config("grail-9000")
+
+
+@pytest.mark.parametrize("first, env, threads", [("numpy, hgrail", {}, 1), ("hgrail, numpy", {}, 1),
+                                                 ("numpy, hgrail", {"OPENBLAS_NUM_THREADS": "2"}, 2)])
+def test_blas_runs_one_thread_unless_the_environment_says_otherwise(first, env, threads):
+    """Whatever was imported first; an explicit setting wins (a threaded BLAS only spins on tiny matrices)."""
+    import os
+    import subprocess
+    import sys
+
+    clean = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    code = f"import {first}, threadpoolctl; print(max(i['num_threads'] for i in threadpoolctl.threadpool_info()))"
+    out = subprocess.run([sys.executable, "-c", code], env=clean | env, capture_output=True, text=True, check=True)
+    assert int(out.stdout) == min(threads, os.cpu_count() or 1)  # OpenBLAS starts no more threads than cores
