@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from hgrail.agent.competence import Competence, CompetenceConfig, competence_improvement
-from hgrail.agent.experts import ExpertConfig, TrialMemory, UtilityModel, WorldModel, candidate_actions, novelty
+from hgrail.agent.experts import ExpertConfig, UtilityModel
+from hgrail.agent.exploration import TrialMemory, candidate_actions, novelty
 from hgrail.agent.goal_discovery import GoalDiscoveryConfig, GoalRepresentation, changed_mask, detect
 from hgrail.agent.goal_matching import GoalMatchingConfig, flags, is_achieved, mismatch, same_goal
 from hgrail.agent.goal_selector import GoalSelector, GoalSelectorConfig
@@ -22,6 +23,7 @@ from hgrail.agent.subgoal_selector import (
     q_update,
     temperature,
 )
+from hgrail.agent.world_model import WorldModel
 
 E = math.e
 

@@ -12,7 +12,7 @@ import pytest
 
 import hgrail.agent
 from hgrail.agent.config import AgentConfig
-from hgrail.agent.experts import SeenRange, TrialMemory
+from hgrail.agent.exploration import SeenRange, TrialMemory
 from hgrail.agent.goal_selector import GoalSelector, GoalSelectorConfig
 from hgrail.agent.subgoal_selector import SubGoalSelector, SubGoalSelectorConfig
 from hgrail.config import AUTHORS, SYSTEMS, ExperimentConfig, apply_overrides, system_config
@@ -118,7 +118,7 @@ def test_a_component_that_never_varied_has_no_say_until_it_does():
 
 
 def test_two_step_predictions_match_one_step_predictions_from_each_state():
-    from hgrail.agent.experts import WorldModel
+    from hgrail.agent.world_model import WorldModel
 
     rng = np.random.default_rng(0)
     for interactions in (False, True):

@@ -24,13 +24,15 @@ from ..seeding import Rngs
 from . import goal_matching
 from .competence import Competence
 from .config import AgentConfig
-from .experts import AntiTrace, CandidatePool, SeenRange, TrialMemory, UtilityModel, WorldModel, brownian
+from .experts import AntiTrace, UtilityModel
+from .exploration import CandidatePool, SeenRange, TrialMemory, brownian
 from .goal_discovery import GoalRepresentation, GoalRepresentationMap, detect
 from .goal_matching import holds, lowest_goal
 from .goal_selector import GoalSelector
 from .motivation_selector import COMPETENCE, DISCOVERY, MotivationSelector
 from .state_selector import StateSelector
 from .subgoal_selector import SubGoalSelector
+from .world_model import WorldModel
 
 __all__ = ["HGrailAgent", "EpochRecord", "TrialRecord", "Discovery"]
 

@@ -11,7 +11,9 @@ for more than 2 steps and U_g of the perception reached did not increase) ends t
 U_g is trusted only once it holds ``min_traces`` success traces (the authors scale a map's certainty by
 0.05 while it holds <= 3 traces, which keeps it below the 0.1 threshold).
 
-All maths is plain numpy: tiny MLPs are 4-7x faster per call in numpy than in torch on this machine.
+The world model is in :mod:`.world_model`; the candidate actions, novelty search and the Brownian walk
+of frozen tests are in :mod:`.exploration`. All maths is plain numpy: tiny MLPs are 4-7x faster per call
+in numpy than in torch on this machine.
 """
 
 from __future__ import annotations
@@ -22,10 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = [
-    "ExpertConfig", "WorldModel", "UtilityModel", "CandidatePool", "TrialMemory", "AntiTrace", "candidate_actions",
-    "novelty", "brownian",
-]
+__all__ = ["ExpertConfig", "UtilityModel", "AntiTrace"]
 
 Array = NDArray[np.float64]
 
@@ -172,87 +171,6 @@ class ExpertConfig:
                              "novelty_neighbours >= 0")
 
 
-def candidate_actions(n: int, low: Array, high: Array, rng: np.random.Generator) -> Array:
-    """``n`` random actions: uniform in the box for one dimension; with several, a direction uniform on
-    the unit sphere times a speed uniform in (0, 1] (the paper's experts control "the direction of
-    movement, the height of the arm, and its speed", SPEC §5.7)."""
-    if low.size == 1:
-        return rng.uniform(low[0], high[0], (n, 1))
-    actions = rng.standard_normal((n, low.size))
-    speed = 1.0 - rng.random(n)  # (0, 1]: never a null move
-    actions *= (speed / (np.sqrt(np.einsum("ij,ij->i", actions, actions)) + 1e-12))[:, None]
-    return actions
-
-
-class CandidatePool:
-    """Candidate actions drawn ``block`` steps at a time: one generator call instead of one per step."""
-
-    def __init__(self, n: int, low: Array, high: Array, block: int = 256) -> None:
-        self.n, self.low, self.high, self.block = n, low, high, block
-        self._pool: Array = np.empty((0, n, low.size))
-        self._next = 0
-
-    def draw(self, rng: np.random.Generator) -> Array:
-        """The next ``(n, action_dim)`` set of candidates."""
-        if self._next == len(self._pool):
-            flat = candidate_actions(self.n * self.block, self.low, self.high, rng)
-            self._pool, self._next = flat.reshape(self.block, self.n, -1), 0
-        self._next += 1
-        return self._pool[self._next - 1]
-
-
-def novelty(predicted: Array, visited: Array, visited_sq: Array | None = None, neighbours: int = 0) -> Array:
-    """Mean of distance^0.5 from each predicted perception (rows) to the visited ones (with ``neighbours``,
-    to that many nearest ones).
-
-    ``visited_sq`` (the visited rows' squared norms) may be passed in when the caller keeps them.
-    """
-    if visited_sq is None:
-        visited_sq = np.einsum("ij,ij->i", visited, visited)
-    d2 = np.einsum("ij,ij->i", predicted, predicted)[:, None] + visited_sq
-    d2 -= (2.0 * predicted) @ visited.T  # doubling is exact: the same bits as 2 * (P @ V.T), fewer flops
-    if 0 < neighbours < d2.shape[1]:
-        d2 = np.partition(d2, neighbours - 1, axis=1)[:, :neighbours]
-    return np.sqrt(np.sqrt(np.maximum(d2, 0.0, out=d2), out=d2), out=d2).sum(axis=1) / d2.shape[1]
-
-
-class TrialMemory:
-    """The last ``size`` states of a trial, for novelty search, with their squared norms kept as they come."""
-
-    def __init__(self, size: int, n_obs: int, neighbours: int = 0) -> None:
-        self._x = np.empty((size, n_obs))
-        self._sq = np.empty(size)
-        self._n, self.neighbours = 0, neighbours
-
-    def add(self, x: Array) -> None:
-        """Remember ``x`` (the oldest state goes once ``size`` are kept)."""
-        i = self._n % len(self._sq)
-        row = self._x[i : i + 1]
-        row[0] = x
-        self._sq[i] = np.einsum("ij,ij->i", row, row)[0]  # the same reduction as a whole-array einsum
-        self._n += 1
-
-    def novelty(self, predicted: Array) -> Array:
-        """:func:`novelty` of ``predicted`` against the kept states."""
-        n = min(self._n, len(self._sq))
-        return novelty(predicted, self._x[:n], self._sq[:n], self.neighbours)
-
-
-class SeenRange:
-    """The range of each perception component over the perceptions seen so far (``novelty_in_seen_range``)."""
-
-    def __init__(self, n_obs: int) -> None:
-        self.low, self.high = np.full(n_obs, np.inf), np.full(n_obs, -np.inf)
-
-    def add(self, x: Array) -> None:
-        np.minimum(self.low, x, out=self.low)
-        np.maximum(self.high, x, out=self.high)
-
-    def clip(self, predicted: Array) -> Array:
-        """``predicted`` with every component kept within the range seen."""
-        return np.clip(predicted, self.low, self.high)
-
-
 class AntiTrace:
     """Watches an expert in control: an anti-trace is ``patience`` consecutive steps, after the first
     ``steps`` in control, on which U_g of the perception actually reached did not grow by more than
@@ -283,72 +201,6 @@ class AntiTrace:
         self.stalled = self.stalled + 1 if stalled else 0
         self.u_prev = u
         return self.stalled >= self.patience
-
-
-def brownian(previous: Array, steps_left: int, low: Array, high: Array,
-             rng: np.random.Generator) -> tuple[Array, int]:
-    """Evaluation-time intrinsic move: keep going, with a new random heading every 1-3 steps."""
-    if steps_left > 0:
-        return previous, steps_left - 1
-    return candidate_actions(1, low, high, rng)[0], int(rng.integers(0, 3))
-
-
-class WorldModel:
-    """Model of the perception change, ``x' - x = W f(x, a)``, fitted by ridge regression.
-
-    ``f(x, a) = [x, a, 1]`` (linear) or, with ``interactions``, ``[x, a, 1, a (x) x]``: the products of
-    every action component with every perception component let the effect of an action depend on the
-    state (a held cylinder moves with the arm and reads 0; an absent object reads its sentinel), which a
-    linear model averages into a wrong prediction for every goal. The kinematic part of a perception
-    (object minus end effector) is then exact within a context. Refitted from running normal equations
-    every ``refit`` transitions.
-    """
-
-    def __init__(self, n_obs: int, n_act: int, ridge: float, refit: int, interactions: bool = False) -> None:
-        n = n_obs + n_act + 1 + (n_act * n_obs if interactions else 0)
-        self._xtx = np.eye(n) * ridge
-        self._xty = np.zeros((n, n_obs))
-        self.weights = np.zeros((n, n_obs))
-        # Transitions wait here and enter the normal equations as one matrix product per refit.
-        self._features = np.ones((refit, n))
-        self._deltas = np.zeros((refit, n_obs))
-        self._n_obs, self._n_act, self._pending = n_obs, n_act, 0
-        self.interactions = interactions
-
-    def learn(self, x: Array, a: Array, x_next: Array) -> None:
-        """Add one transition."""
-        i, n_obs, n_act = self._pending, self._n_obs, self._n_act
-        f = self._features[i]
-        f[:n_obs] = x
-        f[n_obs:n_obs + n_act] = a
-        if self.interactions:
-            np.multiply(a[:, None], x, out=f[n_obs + n_act + 1:].reshape(n_act, n_obs))  # a (x) x, in place
-        self._deltas[i] = x_next - x
-        self._pending += 1
-        if self._pending == len(self._features):
-            f = self._features
-            self._xtx += f.T @ f
-            self._xty += f.T @ self._deltas
-            self.weights = np.linalg.solve(self._xtx, self._xty)
-            self._pending = 0
-
-    def predict(self, x: Array, actions: Array) -> Array:
-        """Predicted next perceptions, one row per candidate action."""
-        w, n_obs, n_act = self.weights, self._n_obs, self._n_act
-        base = x + x @ w[:n_obs] + w[n_obs + n_act]
-        gain = w[n_obs:n_obs + n_act]  # how each action component moves each perception component
-        if self.interactions:
-            gain = gain + np.einsum("i,kij->kj", x, w[n_obs + n_act + 1:].reshape(n_act, n_obs, n_obs))
-        return base + actions @ gain
-
-    def predict_each(self, xs: Array, actions: Array) -> Array:
-        """:meth:`predict` from every row of ``xs``: shape ``(len(xs), len(actions), n_obs)``."""
-        w, n_obs, n_act = self.weights, self._n_obs, self._n_act
-        base = xs + xs @ w[:n_obs] + w[n_obs + n_act]
-        gain = np.broadcast_to(w[n_obs:n_obs + n_act], (len(xs), n_act, n_obs))
-        if self.interactions:
-            gain = gain + np.einsum("mi,kij->mkj", xs, w[n_obs + n_act + 1:].reshape(n_act, n_obs, n_obs))
-        return base[:, None, :] + np.einsum("ak,mkj->maj", actions, gain)
 
 
 def _sigmoid_in_place(z: Array) -> Array:
