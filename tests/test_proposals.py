@@ -315,6 +315,25 @@ def test_feasible_from_common_asks_only_for_the_flags_every_start_shared():
     assert competence.feasible(0b00001, common=True) == 0
 
 
+def test_feasible_shaping_rewards_the_step_that_makes_the_top_goal_feasible():
+    """feasible_shaping: gamma phi(s') - phi(s) joins the reward, phi = c where the top goal is feasible and
+    0 once it holds (alpha 0.1, gamma 0.6, c 0.5)."""
+    from hgrail.agent.subgoal_selector import SubGoalSelector, SubGoalSelectorConfig
+
+    selector = SubGoalSelector(SubGoalSelectorConfig(feasible_shaping=0.5))
+    for _ in range(3):
+        selector.add_goal()
+    feasible = lambda flags: 0b100 if flags & 0b010 else 0  # noqa: E731  (goal 2 needs goal 1)
+    selector.update(2, 0b000, 1, 1.0, 0b010, feasible)  # into feasibility: 0.6 * 0.5 - 0
+    assert selector.row(2, 0b000)[1] == pytest.approx(0.1 * 0.3)
+    selector.update(2, 0b010, 0, 1.0, 0b011, feasible)  # feasible to feasible: 0.6 * 0.5 - 0.5
+    assert selector.row(2, 0b010)[0] == pytest.approx(0.1 * -0.2)
+    selector.update(2, 0b011, 2, 1.0, 0b111, feasible)  # reached: 1 + 0 - 0.5, no bootstrap
+    assert selector.row(2, 0b011)[2] == pytest.approx(0.1 * 0.5)
+    selector.update(2, 0b000, 0, 1.0, 0b001)  # no feasibility given: the plain update
+    assert selector.row(2, 0b000)[0] == 0.0
+
+
 def test_feasible_explore_draws_past_the_mask_at_its_rate():
     """feasible_explore: at 0 the agent never tries goal 2 before goal 1 holds; at 1 it ignores the mask."""
     import gymnasium as gym

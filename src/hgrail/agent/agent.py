@@ -226,7 +226,7 @@ class HGrailAgent:
         cfg = self.config.subgoal_selector
         allowed = None
         if cfg.feasible_only and not (cfg.feasible_explore and self.rngs.subgoal.random() < cfg.feasible_explore):
-            allowed = self.competence.feasible(self.flags, cfg.feasible_from_common)
+            allowed = self._feasible(self.flags)
             allowed |= 1 << top if cfg.feasible_keeps_top else 0
         return self.subgoal_selector.select(top, self.flags, self.competence.competence(top), self.rngs.subgoal,
                                             allowed)
@@ -285,6 +285,10 @@ class HGrailAgent:
                                                                               in_control, trace))
             self._learn(start, subgoal, top, attempt, trace, moves, dead_end, action)
         return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
+
+    def _feasible(self, flags: int) -> int:
+        """The goals reached before from a flag state whose true goals hold in ``flags`` (SPEC §5.9)."""
+        return self.competence.feasible(flags, self.config.subgoal_selector.feasible_from_common)
 
     def _novelty_memory(self, subgoal: int | None) -> TrialMemory:
         """A trial's memory for novelty search: of the nearest states in discovery's own exploration trials
@@ -355,10 +359,11 @@ class HGrailAgent:
             # Selector learns such failures too (SPEC §5.9 candidate).
             counted = self.competence.update(goal, start, outcome)
             if counted or self.config.subgoal_selector.learn_uncounted:
-                self.subgoal_selector.learn(top if top is not None else goal, start, goal, outcome, self.flags)
+                self.subgoal_selector.learn(top if top is not None else goal, start, goal, outcome, self.flags,
+                                            self._feasible)
             if counted:
                 self.goal_selector.update(goal, self.competence.improvement(goal))
-        self.subgoal_selector.replay(self.rngs.subgoal)
+        self.subgoal_selector.replay(self.rngs.subgoal, self._feasible)
         self.state_selector.add(self.flags)
 
     def _learn_experts(self, start: int, subgoal: int | None, newly: int, trace: list[NDArray[np.float64]],

@@ -57,6 +57,8 @@ class Competence:
     reached_from: list[set[int]] = field(default_factory=list)
     counted: list[int] = field(default_factory=list)
     """How many outcomes of each goal have counted so far."""
+    _feasible: dict[tuple[int, bool], int] = field(default_factory=dict, repr=False)
+    """:meth:`feasible` of the flag states asked about since the last new start."""
 
     def add_goal(self) -> None:
         """Start the buffer of a new goal as [0]."""
@@ -72,8 +74,9 @@ class Competence:
         """Record an attempt outcome of ``goal`` from flag state ``start``; return whether it counted."""
         if not self.counts(goal, start, outcome):
             return False
-        if outcome > 0:
+        if outcome > 0 and start not in self.reached_from[goal]:
             self.reached_from[goal].add(start)
+            self._feasible.clear()  # a new start: every cached mask may grow
         self.counted[goal] += 1
         buffer = self.buffers[goal]
         buffer.append(outcome)
@@ -83,6 +86,12 @@ class Competence:
     def feasible(self, state: int, common: bool = False) -> int:
         """The goals (bitmask) reached before from a flag state whose true goals all hold in ``state``;
         with ``common``, where the goals true in every such start hold."""
+        mask = self._feasible.get((state, common))
+        if mask is None:
+            mask = self._feasible[(state, common)] = self._feasible_now(state, common)
+        return mask
+
+    def _feasible_now(self, state: int, common: bool) -> int:
         if common:
             return sum(1 << g for g, starts in enumerate(self.reached_from)
                        if starts and functools.reduce(operator.and_, starts) & ~state == 0)

@@ -13,6 +13,7 @@ goals reached before from a subset of the current flags, and the draw is among t
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal, get_args
 
@@ -25,6 +26,7 @@ from .softmax import sample_softmax
 __all__ = ["SubGoalSelectorConfig", "SubGoalSelector", "temperature", "q_update", "greedy_chain", "SubGoalMode"]
 
 SubGoalMode = Literal["modulated", "fixed", "flat"]
+Feasible = Callable[[int], int]  # flag state -> bitmask of the goals feasible there
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,11 @@ class SubGoalSelectorConfig:
     """SPEC §5.9: with ``feasible_only``, the probability that a draw ignores the mask, so that starts a
     change made possible (or that a negated precondition allows) are still tried, also where there are
     no exploration trials to find them (0: the mask always holds)."""
+    feasible_shaping: float = 0.0
+    """SPEC §5.9 candidate: potential-based shaping (Ng et al. 1999) of every top goal's Q-learning with
+    phi_top(s) = ``feasible_shaping`` where the top goal is feasible (reached before from a flag state
+    whose true goals all hold in s), else 0: a transition earns gamma phi(s') - phi(s), so a chain that
+    leads to where a deep goal can be tried is learned before that goal is reached often (0: off)."""
     learn_uncounted: bool = False
     """SPEC §5.9 candidate: a failure from a flag state the sub-goal was never reached from (not counted
     by SPEC §5.3) still updates Q, so the selector learns not to spend trials on it there."""
@@ -72,8 +79,8 @@ class SubGoalSelectorConfig:
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
-        if self.replay < 0 or self.replay_memory < 1:
-            raise ValueError("subgoal_selector: replay >= 0 and replay_memory >= 1")
+        if self.replay < 0 or self.replay_memory < 1 or self.feasible_shaping < 0:
+            raise ValueError("subgoal_selector: replay >= 0, replay_memory >= 1 and feasible_shaping >= 0")
         if not 0 <= self.feasible_explore <= 1:
             raise ValueError("subgoal_selector: feasible_explore in [0, 1]")
         if not 0 < self.tau_min <= self.tau_max or self.tau_fixed <= 0:
@@ -142,10 +149,16 @@ class SubGoalSelector:
         c = self.config
         return c.tau_fixed if c.mode == "fixed" else temperature(competence, c.tau_min, c.tau_max)
 
-    def update(self, top: int, state: int, subgoal: int, attempt: float, next_state: int) -> None:
-        """Learn from one trial: ``state --subgoal--> next_state`` with outcome ``attempt``."""
+    def update(self, top: int, state: int, subgoal: int, attempt: float, next_state: int,
+               feasible: Feasible | None = None) -> None:
+        """Learn from one trial: ``state --subgoal--> next_state`` with outcome ``attempt`` (``feasible``:
+        the goals feasible in a flag state, for ``feasible_shaping``)."""
         done = holds(next_state, top)
         reward = attempt if done else 0.0
+        if self.config.feasible_shaping and feasible is not None:
+            phi = self.config.feasible_shaping
+            after = 0.0 if done else phi * holds(feasible(next_state), top)  # a reached top goal ends the chain
+            reward += self.config.gamma * after - phi * holds(feasible(state), top)
         nxt = available(next_state, self.n_goals)
         next_max = 0.0 if done or not nxt else float(self.row(top, next_state)[nxt].max())
         row = self.row(top, state)
@@ -156,10 +169,11 @@ class SubGoalSelector:
         ``learn_all_top_goals`` every goal not achieved there (off-policy), else ``top`` alone."""
         return available(state, self.n_goals) if self.config.learn_all_top_goals else [top]
 
-    def learn(self, top: int, state: int, subgoal: int, attempt: float, next_state: int) -> None:
+    def learn(self, top: int, state: int, subgoal: int, attempt: float, next_state: int,
+              feasible: Feasible | None = None) -> None:
         """Learn from one counted trial of ``top``'s epoch, and keep it for replay."""
         for t in self.learners(top, state):
-            self.update(t, state, subgoal, attempt, next_state)
+            self.update(t, state, subgoal, attempt, next_state, feasible)
         if self.config.replay:
             self.remember(top, state, subgoal, attempt, next_state)
 
@@ -168,7 +182,7 @@ class SubGoalSelector:
         self.memory.append((top, state, subgoal, attempt, next_state))
         del self.memory[: max(0, len(self.memory) - self.config.replay_memory)]
 
-    def replay(self, rng: np.random.Generator) -> None:
+    def replay(self, rng: np.random.Generator, feasible: Feasible | None = None) -> None:
         """Replay ``replay`` remembered transitions into the Q-tables of their learners. Values then
         travel back along a chain of sub-goals in a few trials instead of one step per visit (Dyna-Q,
         Sutton 1990)."""
@@ -177,7 +191,7 @@ class SubGoalSelector:
         for i in rng.integers(0, len(self.memory), self.config.replay):
             top, state, subgoal, attempt, next_state = self.memory[i]
             for t in self.learners(top, state):
-                self.update(t, state, subgoal, attempt, next_state)
+                self.update(t, state, subgoal, attempt, next_state, feasible)
 
 
 def greedy_chain(selector: SubGoalSelector, top: int, max_len: int = 8) -> list[int]:
