@@ -299,6 +299,7 @@ def _run(args: argparse.Namespace) -> int:
     except OSError as err:
         raise UsageError(f"cannot write the run folder {out} ({err.strerror}); choose another --out") from None
     _note_schedule(run.scenario, config.epochs)
+    _note_world_model(run.scenario, [config])
     live = sys.stderr.isatty()  # a live line on a terminal, a plain log line every 100 epochs otherwise
 
     def progress(p: dict) -> None:
@@ -344,7 +345,7 @@ def _plan(scenario: str, systems: str, seeds: tuple[int, ...], epochs: int | Non
     load_scenario(scenario)  # the scenario's own message first
     plan = Plan(scenario, tuple(s.strip() for s in systems.split(",") if s.strip()), seeds, epochs or 0,
                 _overrides(items))
-    plan.configs()  # validates systems and overrides
+    _note_world_model(load_scenario(scenario), plan.configs())  # also validates systems and overrides
     return plan
 
 
@@ -359,6 +360,17 @@ def _note_schedule(scenario: Scenario, epochs: int) -> None:
     what = "change moves" if len(scenario.phases) == 2 else "changes move"
     print(f"note: {epochs} epochs instead of the scenario's {scenario.epochs}: the scenario {what} "
           f"from epoch {old} to {new}", file=sys.stderr)
+
+
+def _note_world_model(scenario: Scenario, configs: list[ExperimentConfig]) -> None:
+    """Warn when a learned world model meets an env whose perception hides what its moves depend on."""
+    from .envs import hidden_state
+
+    hidden = hidden_state(scenario)
+    if hidden and any(c.agent.world_model == "learned" for c in configs):
+        print(f"note: env {scenario.env!r} does not perceive {hidden} its actions depend on, so a learned world "
+              "model cannot predict its moves and the experts learn little; pass --set agent.world_model=exact "
+              "(the env's own model, as the icdl2022 preset does)", file=sys.stderr)
 
 
 def _backend(args: argparse.Namespace):

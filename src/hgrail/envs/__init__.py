@@ -9,10 +9,11 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.envs.registration import load_env_creator
 
 from ..scenarios import Scenario, ScenarioError, load_scenario
 
-__all__ = ["ENV_IDS", "REAL_ENV_ID", "make_env"]
+__all__ = ["ENV_IDS", "REAL_ENV_ID", "make_env", "hidden_state"]
 
 # scenario ``env`` key -> (Gymnasium id, entry point, default scenario)
 ENV_IDS = {
@@ -42,3 +43,9 @@ def make_env(scenario: str | Scenario, robot: str | None = None, **kwargs: Any) 
         return gym.make(REAL_ENV_ID, scenario=loaded, robot=robot, disable_env_checker=True, **kwargs)
     env_id = ENV_IDS[loaded.env][0]
     return gym.make(env_id, scenario=loaded, disable_env_checker=True, **kwargs)
+
+
+def hidden_state(scenario: Scenario) -> str | None:
+    """What the env of ``scenario`` leaves out of its perception although an action's effect depends on it
+    (its class's ``hidden_state``; None for an env whose perception determines the effect of a move)."""
+    return getattr(load_env_creator(ENV_IDS[scenario.env][1]), "hidden_state", None)
