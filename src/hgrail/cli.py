@@ -342,10 +342,10 @@ def _plan(scenario: str, systems: str, seeds: tuple[int, ...], epochs: int | Non
     from .experiment.reproduce import Plan
 
     _positive_epochs(epochs)
-    load_scenario(scenario)  # the scenario's own message first
+    loaded = load_scenario(scenario)  # the scenario's own message first
     plan = Plan(scenario, tuple(s.strip() for s in systems.split(",") if s.strip()), seeds, epochs or 0,
                 _overrides(items))
-    _note_world_model(load_scenario(scenario), plan.configs())  # also validates systems and overrides
+    _note_world_model(loaded, plan.configs())  # also validates systems and overrides
     return plan
 
 
