@@ -6,7 +6,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hgrail.agent.goal_discovery import GoalDiscoveryConfig
 from hgrail.cli import main
+from hgrail.envs import make_env
+from hgrail.experiment.given import given_goals
 from hgrail.scenarios.formula import names
 from hgrail.scenarios.generate import generate_scenario
 from hgrail.scenarios.schema import parse_scenario
@@ -29,6 +32,14 @@ def test_always_valid_and_deterministic(n, data, k, seed, env):
     present = [g.name for g in scenario.goals if scenario.goal_present(g, 0)]
     assert max(chain_depth(scenario, 0, g) for g in present) == d
     assert scenario.phases[0].start_epoch == 0
+
+
+@pytest.mark.parametrize("env", ["tabletop", "reach2d"])
+def test_every_goal_shows_in_the_frame_whatever_its_colour(env):
+    # 12 goals use the whole palette: pink, white and grey once lit hardly differed from unlit on the plane,
+    # so goal discovery never saw those goals and the icdl2022 preset could not be given them
+    scenario = parse_scenario(generate_scenario(12, 2, 1, 3, env), "generated")
+    assert len(given_goals(make_env(scenario), scenario, GoalDiscoveryConfig())) == 12
 
 
 def test_other_seed_differs():

@@ -63,3 +63,10 @@ def test_a_shorter_run_says_where_the_change_moved(capsys, tmp_path):
     assert code == 0
     note = "the scenario change moves from epoch 750 to 2"
     assert note in err and err.index(note) < err.index("epoch     4/4")  # said when the run starts
+
+
+def test_a_goal_too_faint_to_give_is_one_line(capsys, tmp_path):
+    out = tmp_path / "run"
+    code, _, err = run(capsys, "run", "--scenario", "icdl2022-reach", "--system", "icdl2022", "--epochs", "2",
+                       "--set", "agent.goal_discovery.pixel_threshold=250", "--out", str(out))
+    assert code == 2 and err.count("\n") == 1 and "pixel_threshold" in err and not out.exists()

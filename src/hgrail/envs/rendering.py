@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from ..scenarios import ObjectSpec
 from ..scenarios.world import WorldState
 
-__all__ = ["TopCamera", "TopView", "COLORS", "draw_scene"]
+__all__ = ["TopCamera", "TopView", "COLORS", "MIN_CONTRAST", "draw_scene"]
 
 Frame = NDArray[np.uint8]
 
@@ -64,14 +64,21 @@ class TopCamera:
         return (np.abs(self._cols - col) <= half * self._sx) & (np.abs(self._rows - row) <= half * self._sy)
 
 
+MIN_CONTRAST = 50
+"""Smallest change, on the channel that changes most, between a button's or ball's unlit and lit colour: a
+goal must show in the frame (goal discovery's default ``pixel_threshold`` is 40)."""
+
+
 def _lit_color(name: str, lit: bool, background: tuple[int, int, int], alpha_off: float) -> NDArray[np.uint8]:
     base = np.array(COLORS.get(name, COLORS["gray"]), dtype=np.float64)
-    if lit:
-        # Lit: the colour brightened towards white, so the change is large on every channel.
-        color = 0.55 * base + 0.45 * 255.0
-    else:
-        color = alpha_off * base + (1.0 - alpha_off) * np.array(background)
-    return color.round().astype(np.uint8)
+    off = (alpha_off * base + (1.0 - alpha_off) * np.array(background)).round()
+    if not lit:
+        return off.astype(np.uint8)
+    # Lit: the colour brightened towards white, so the change is large on every channel; a pale colour on a
+    # pale background (pink, grey or white on the plane) would hardly change, so it is darkened instead.
+    bright = (0.55 * base + 0.45 * 255.0).round()
+    color = bright if np.abs(bright - off).max() >= MIN_CONTRAST else (0.55 * base).round()
+    return color.astype(np.uint8)
 
 
 def draw_scene(camera: TopCamera, objects: tuple[ObjectSpec, ...], state: WorldState,

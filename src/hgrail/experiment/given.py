@@ -40,7 +40,9 @@ def given_goals(env: gym.Env, scenario: Scenario, config: GoalDiscoveryConfig) -
     for goal in scenario.goals:
         rep = detect(before, draw(_state_where(goal.event)), config)
         if rep is None:
-            raise ValueError(f"goal {goal.name} does not change the camera frame; it cannot be given")
+            raise ConfigError(f"agent.goals=given: goal {goal.name} ({' '.join(goal.event)}) changes too few pixels "
+                              f"of the camera frame to be given; give its object a colour that stands out, "
+                              f"lower agent.goal_discovery.pixel_threshold, or use agent.goals=discovered")
         goals.append(rep)
     return goals
 
