@@ -370,7 +370,8 @@ def _note_world_model(scenario: Scenario, configs: list[ExperimentConfig]) -> No
     if hidden and any(c.agent.world_model == "learned" for c in configs):
         print(f"note: env {scenario.env!r} does not perceive {hidden} its actions depend on, so a learned world "
               "model cannot predict its moves and the experts learn little; pass --set agent.world_model=exact "
-              "(the env's own model, as the icdl2022 preset does)", file=sys.stderr)
+              "(the env's own model) and --set agent.experts.trace_length=30 (labels as far back as the "
+              "plane's long trips), as the icdl2022 preset does", file=sys.stderr)
 
 
 def _backend(args: argparse.Namespace):

@@ -50,9 +50,12 @@ SYSTEMS: dict[str, dict[str, Any]] = {
     "hgrail-fixed-temperature": {"subgoal_selector.mode": "fixed"},
     "hgrail-flat": {"subgoal_selector.mode": "flat"},
     "hgrail-random-goal": {"goal_selector.mode": "random"},
-    # the authors' ICDL-2022 code: goals preloaded, no Motivation or State Selector, the exact forward model
+    # the authors' ICDL-2022 code: goals preloaded, no Motivation or State Selector, the exact forward model;
+    # U_g labels 30 moves before a success, as a start on the plane lies up to 45 moves from a ball and U_g
+    # knows nothing beyond its labels (chosen on seeds 10-14 and two generated planes: docs/results/dev/
+    # README.md, "The eighteenth"; on the tabletop every start is within 15 moves and 30 costs)
     "icdl2022": {"use_motivation_selector": False, "use_state_selector": False, "goals": "given",
-                 "world_model": "exact"},
+                 "world_model": "exact", "experts.trace_length": 30},
     # diagnostic upper bound, never a baseline: skills scripted from the env's geometry (reads ground truth)
     "hgrail-oracle-skills": {"skills": "oracle", "world_model": "exact"},
 }

@@ -40,7 +40,8 @@ class ExpertConfig:
     min_traces: int = 4
     """Success traces U_g must hold before the expert may take control (authors: certainty x 0.05 while <= 3)."""
     trace_length: int = 15
-    """Steps before a success that get a label, 1 - k / trace_length."""
+    """Steps before a success that get a label, 1 - k / trace_length: U_g is blind beyond it, so it bounds
+    how far from its goal an expert takes control (the authors' 15; the icdl2022 preset 30)."""
     label_by_path: bool = True
     """SPEC §5.9 (off in hgrail-authors): k in the label 1 - k / trace_length counts the path to the
     success in full-speed moves (the sum of the speeds), not the steps, so slow moves next to the goal
