@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import hgrail.agent
+from hgrail.agent.competence import Competence
 from hgrail.agent.config import AgentConfig
 from hgrail.agent.exploration import SeenRange, TrialMemory
 from hgrail.agent.goal_selector import GoalSelector, GoalSelectorConfig
@@ -161,7 +162,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.other_goal_dead_ends": True, "experts.other_goal_unrecovered": True,
               "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True,
               "experts.novelty_across_trials": True, "experts.novelty_in_seen_range": True,
-              "subgoal_selector.feasible_shaping": 0.5}
+              "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -414,3 +415,14 @@ def test_slot_dropout_needs_an_env_with_object_slots():
     on = apply_overrides(AgentConfig(), {"experts.slot_dropout": 0.2})
     with pytest.raises(ConfigError, match="perception_slots"):
         run_experiment(ExperimentConfig(scenario="icdl2022-reach", epochs=2, agent=on))
+
+
+def test_feasible_slack_allows_a_goal_where_one_goal_of_its_start_is_missing():
+    competence = Competence()
+    competence.add_goal()
+    assert competence.update(0, 0b1110, 1.0)  # goal 0 reached where goals 1, 2 and 3 held
+    assert competence.feasible(0b1110) == competence.feasible(0b1111) == 1
+    assert competence.feasible(0b0110) == 0  # goal 3 is missing
+    assert competence.feasible(0b0110, slack=1) == competence.feasible(0b0111, slack=1) == 1
+    assert competence.feasible(0b0100, slack=1) == 0  # two are missing
+    assert competence.feasible(0b0100, common=True, slack=2) == 1

@@ -288,7 +288,8 @@ class HGrailAgent:
 
     def _feasible(self, flags: int) -> int:
         """The goals reached before from a flag state whose true goals hold in ``flags`` (SPEC §5.9)."""
-        return self.competence.feasible(flags, self.config.subgoal_selector.feasible_from_common)
+        cfg = self.config.subgoal_selector
+        return self.competence.feasible(flags, cfg.feasible_from_common, cfg.feasible_slack)
 
     def _novelty_memory(self, subgoal: int | None) -> TrialMemory:
         """A trial's memory for novelty search: of the nearest states in discovery's own exploration trials

@@ -57,7 +57,7 @@ class Competence:
     reached_from: list[set[int]] = field(default_factory=list)
     counted: list[int] = field(default_factory=list)
     """How many outcomes of each goal have counted so far."""
-    _feasible: dict[tuple[int, bool], int] = field(default_factory=dict, repr=False)
+    _feasible: dict[tuple[int, bool, int], int] = field(default_factory=dict, repr=False)
     """:meth:`feasible` of the flag states asked about since the last new start."""
 
     def add_goal(self) -> None:
@@ -83,19 +83,23 @@ class Competence:
         del buffer[: max(0, len(buffer) - self.config.window)]
         return True
 
-    def feasible(self, state: int, common: bool = False) -> int:
-        """The goals (bitmask) reached before from a flag state whose true goals all hold in ``state``;
-        with ``common``, where the goals true in every such start hold."""
-        mask = self._feasible.get((state, common))
+    def feasible(self, state: int, common: bool = False, slack: int = 0) -> int:
+        """The goals (bitmask) reached before from a flag state whose true goals all hold in ``state``
+        (all but ``slack`` of them); with ``common``, where the goals true in every such start hold."""
+        key = (state, common, slack)
+        mask = self._feasible.get(key)
         if mask is None:
-            mask = self._feasible[(state, common)] = self._feasible_now(state, common)
+            mask = self._feasible[key] = self._feasible_now(state, common, slack)
         return mask
 
-    def _feasible_now(self, state: int, common: bool) -> int:
+    def _feasible_now(self, state: int, common: bool, slack: int) -> int:
+        def holds_enough(start: int) -> bool:  # the true goals of ``start`` that ``state`` lacks
+            return (start & ~state).bit_count() <= slack
+
         if common:
             return sum(1 << g for g, starts in enumerate(self.reached_from)
-                       if starts and functools.reduce(operator.and_, starts) & ~state == 0)
-        return sum(1 << g for g, starts in enumerate(self.reached_from) if any(s & ~state == 0 for s in starts))
+                       if starts and holds_enough(functools.reduce(operator.and_, starts)))
+        return sum(1 << g for g, starts in enumerate(self.reached_from) if any(map(holds_enough, starts)))
 
     def competence(self, goal: int) -> float:
         """C_g, the mean of the buffer."""

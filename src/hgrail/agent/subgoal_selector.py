@@ -63,6 +63,12 @@ class SubGoalSelectorConfig:
     start holds. A goal first reached from a deep archived state, many buttons lit, is otherwise masked
     until all of them are lit again, and its chain presses every one (generated dev-101, seed 13: "grab"
     tested 1/20 at epoch 450)."""
+    feasible_slack: int = 0
+    """SPEC §5.9 candidate: with ``feasible_only``, a goal is feasible also where all but this many of the
+    goals true in a start it was reached from hold. A goal first reached from a deep archived start is
+    otherwise allowed only where every goal lit there is lit again, and its chain presses them all; with a
+    slack of 1 it is tried where one of them is missing, and each success records the smaller start
+    (0: every one must hold)."""
     feasible_explore: float = 0.1
     """SPEC §5.9: with ``feasible_only``, the probability that a draw ignores the mask, so that starts a
     change made possible (or that a negated precondition allows) are still tried, also where there are
@@ -79,8 +85,9 @@ class SubGoalSelectorConfig:
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
-        if self.replay < 0 or self.replay_memory < 1 or self.feasible_shaping < 0:
-            raise ValueError("subgoal_selector: replay >= 0, replay_memory >= 1 and feasible_shaping >= 0")
+        if self.replay < 0 or self.replay_memory < 1 or self.feasible_shaping < 0 or self.feasible_slack < 0:
+            raise ValueError("subgoal_selector: replay >= 0, replay_memory >= 1, feasible_shaping >= 0 and "
+                             "feasible_slack >= 0")
         if not 0 <= self.feasible_explore <= 1:
             raise ValueError("subgoal_selector: feasible_explore in [0, 1]")
         if not 0 < self.tau_min <= self.tau_max or self.tau_fixed <= 0:
