@@ -93,7 +93,7 @@ class Competence:
         return mask
 
     def _feasible_now(self, state: int, common: bool, slack: int) -> int:
-        def holds_enough(start: int) -> bool:  # the true goals of ``start`` that ``state`` lacks
+        def holds_enough(start: int) -> bool:  # at most ``slack`` goals true in ``start`` are false in ``state``
             return (start & ~state).bit_count() <= slack
 
         if common:
