@@ -6,10 +6,11 @@ candidates (below ``certainty_threshold`` the expert is not in control and a fro
 U_g is trained on labels 1 - k / ``trace_length`` (k moves before a success), so beyond about
 ``trace_length`` moves it has seen no positive label. It reads the env's state and the scenario (ground
 truth) to measure the distances, so it is a diagnostic, not part of the agent. This is how the slow recovery
-of icdl2022's G6 was traced to that horizon (docs/results/dev/README.md, "The eighteenth"):
+of icdl2022's G6 was traced to that horizon (docs/results/dev/README.md, "The eighteenth"; the preset's labels
+were 15 moves long then):
 
     python benchmarks/horizon_probe.py --scenario icdl2022-reach --system icdl2022 --seed 13 --epoch 1500 \\
-        --goal G6
+        --goal G6 --set agent.experts.trace_length=15
 """
 
 from __future__ import annotations
