@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .config import ConfigError, ExperimentConfig, apply_overrides
+from .config import SYSTEMS, ConfigError, ExperimentConfig, apply_overrides
 from .robot.link import SafetyStop
 from .robot.robot_file import RobotFileError
 from .scenarios import Scenario, ScenarioError, builtin_names, load_scenario
@@ -368,9 +368,10 @@ def _note_world_model(scenario: Scenario, configs: list[ExperimentConfig]) -> No
 
     hidden = hidden_state(scenario)
     if hidden and any(c.agent.world_model == "learned" for c in configs):
+        horizon = SYSTEMS["icdl2022"]["experts.trace_length"]
         print(f"note: env {scenario.env!r} does not perceive {hidden} its actions depend on, so a learned world "
               "model cannot predict its moves and the experts learn little; pass --set agent.world_model=exact "
-              "(the env's own model) and --set agent.experts.trace_length=30 (labels as far back as the "
+              f"(the env's own model) and --set agent.experts.trace_length={horizon} (labels as far back as the "
               "plane's long trips), as the icdl2022 preset does", file=sys.stderr)
 
 
