@@ -55,7 +55,7 @@ class WorldModel:
         base = x + x @ w[:n_obs] + w[n_obs + n_act]
         gain = w[n_obs:n_obs + n_act]  # how each action component moves each perception component
         if self.interactions:
-            gain = gain + np.einsum("i,kij->kj", x, w[n_obs + n_act + 1:].reshape(n_act, n_obs, n_obs))
+            gain = gain + x @ w[n_obs + n_act + 1:].reshape(n_act, n_obs, n_obs)  # one (x W_k) per k
         return base + actions @ gain
 
     def predict_each(self, xs: Array, actions: Array) -> Array:
