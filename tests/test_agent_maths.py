@@ -619,6 +619,32 @@ def test_utility_model_separates_clusters():
     assert np.all((u(rng.normal(0, 3, (100, 2))) >= 0) & (u(rng.normal(0, 3, (100, 2))) <= 1))
 
 
+
+def test_utility_model_is_the_float64_mlp_within_float32_tanh():
+    """U_g computes its hidden tanh in float32 (speed); it must stay the float64 MLP to ~1e-7, and its
+    SGD step must be the exact BCE gradient step of that network."""
+    rng = np.random.default_rng(18)
+    cfg = ExpertConfig(hidden=16)
+    u = UtilityModel(5, cfg, rng)
+    u.trained = True
+    x, y = rng.normal(size=(32, 5)), rng.random(32)
+
+    def forward(w1, b1, w2, b2):
+        return 1.0 / (1.0 + np.exp(-(np.tanh(x @ w1 + b1) @ w2 + b2)))
+
+    before = (u.w1.copy(), u.b1.copy(), u.w2.copy(), u.b2)
+    np.testing.assert_allclose(u(x), forward(*before), rtol=0, atol=1e-7)
+    assert u(x).dtype == np.float64
+    p = forward(*before)
+    h = np.tanh(x @ before[0] + before[1])
+    g = (p - y) / len(y)
+    lr = cfg.learning_rate
+    u._sgd_step(x.copy(), y)
+    np.testing.assert_allclose(u.w2, before[2] - lr * h.T @ g, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(u.b2, before[3] - lr * g.sum(), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(u.w1, before[0] - lr * x.T @ ((g[:, None] * before[2]) * (1 - h * h)),
+                               rtol=0, atol=1e-8)
+
 def test_utility_buffer_is_a_ring():
     cfg = ExpertConfig(buffer_size=32)
     u = UtilityModel(1, cfg, np.random.default_rng(17))
