@@ -620,9 +620,9 @@ def test_utility_model_separates_clusters():
 
 
 
-def test_utility_model_is_the_float64_mlp_within_float32_tanh():
-    """U_g computes its hidden tanh in float32 (speed); it must stay the float64 MLP to ~1e-7, and its
-    SGD step must be the exact BCE gradient step of that network."""
+def test_utility_model_is_the_float64_mlp_and_its_step_the_bce_gradient_step():
+    """U_g acts as the float64 MLP; its SGD step (hidden tanh in float32, for speed) is the exact BCE
+    gradient step of that network within float32's rounding."""
     rng = np.random.default_rng(18)
     cfg = ExpertConfig(hidden=16)
     u = UtilityModel(5, cfg, rng)
@@ -633,7 +633,7 @@ def test_utility_model_is_the_float64_mlp_within_float32_tanh():
         return 1.0 / (1.0 + np.exp(-(np.tanh(x @ w1 + b1) @ w2 + b2)))
 
     before = (u.w1.copy(), u.b1.copy(), u.w2.copy(), u.b2)
-    np.testing.assert_allclose(u(x), forward(*before), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(u(x), forward(*before), rtol=0, atol=1e-12)
     assert u(x).dtype == np.float64
     p = forward(*before)
     h = np.tanh(x @ before[0] + before[1])

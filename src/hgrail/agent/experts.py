@@ -204,10 +204,13 @@ class AntiTrace:
         return self.stalled >= self.patience
 
 
-def _tanh_in_place(h: Array) -> Array:
-    """tanh(h), overwriting ``h``, computed in float32: numpy's float64 tanh takes about 14 ns per element
-    on an AVX2 core against 2.5 ns in float32, and it was a sixth of a run. Its float32 error (< 1e-7)
-    is far below anything U_g resolves; the weights, gradients and sums stay float64."""
+def _tanh32_in_place(h: Array) -> Array:
+    """tanh(h), overwriting ``h``, computed in float32, for the SGD step only: numpy's float64 tanh takes
+    about 14 ns per element on an AVX2 core against 2.5 ns in float32, and training was a sixth of a run.
+    The step moves the weights by float32's relative error (< 1e-7) times the learning rate, which no
+    decision resolves. Acting keeps float64: there U_g ranks candidates whose values may differ by less
+    than 1e-7: float32 there changed 23 of 159,000 choices in an ``icdl2022`` run, enough to make every
+    run a new draw, where float32 in training alone left the runs measured unchanged."""
     return np.tanh(h, out=h, dtype=np.float32, casting="unsafe")
 
 
@@ -254,7 +257,7 @@ class UtilityModel:
         if self.config.input_gain != 1.0:
             h *= self.config.input_gain
         h += self.b1
-        z = _tanh_in_place(h) @ self.w2
+        z = np.tanh(h, out=h) @ self.w2
         z += self.b2
         return _sigmoid_in_place(z)
 
@@ -361,7 +364,7 @@ class UtilityModel:
         if gain != 1.0:  # as in __call__: no extra pass over the batch while the candidate is off
             h *= gain
         h += self.b1
-        _tanh_in_place(h)  # in place, as the arrays below
+        _tanh32_in_place(h)  # in place, as the arrays below
         z = h @ self.w2
         z += self.b2
         p = _sigmoid_in_place(z)
