@@ -619,7 +619,6 @@ def test_utility_model_separates_clusters():
     assert np.all((u(rng.normal(0, 3, (100, 2))) >= 0) & (u(rng.normal(0, 3, (100, 2))) <= 1))
 
 
-
 def test_utility_model_is_the_float64_mlp_and_its_step_the_bce_gradient_step():
     """U_g acts as the float64 MLP; its SGD step (hidden tanh in float32, for speed) is the exact BCE
     gradient step of that network within float32's rounding."""
@@ -644,6 +643,7 @@ def test_utility_model_is_the_float64_mlp_and_its_step_the_bce_gradient_step():
     np.testing.assert_allclose(u.b2, before[3] - lr * g.sum(), rtol=0, atol=1e-8)
     np.testing.assert_allclose(u.w1, before[0] - lr * x.T @ ((g[:, None] * before[2]) * (1 - h * h)),
                                rtol=0, atol=1e-8)
+
 
 def test_utility_buffer_is_a_ring():
     cfg = ExpertConfig(buffer_size=32)
