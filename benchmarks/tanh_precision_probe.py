@@ -33,8 +33,8 @@ def main() -> None:
     def probed(model: experts.UtilityModel, x: np.ndarray) -> np.ndarray:
         u = forward(model, x)
         if model.trained and len(x) > 1:
-            h32 = np.tanh((x @ model.w1 * model.config.input_gain + model.b1).astype(np.float32))
-            u32 = 1.0 / (1.0 + np.exp(-(h32.astype(np.float64) @ model.w2 + model.b2)))
+            h = x @ model.w1 * model.config.input_gain + model.b1
+            u32 = experts._sigmoid_in_place(experts._tanh32_in_place(h) @ model.w2 + model.b2)  # the SGD step's
             bucket = min(int(u.max() * 10), 9)
             ranked[bucket] += 1
             differ[bucket] += int(u32.argmax() != u.argmax())

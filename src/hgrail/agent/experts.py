@@ -207,10 +207,10 @@ class AntiTrace:
 def _tanh32_in_place(h: Array) -> Array:
     """tanh(h), overwriting ``h``, computed in float32, for the SGD step only. numpy's float64 tanh takes
     about 14 ns per element on an AVX2 core against 2.5 ns in float32, and tanh was a sixth of a run,
-    most of it in training; the step then moves the weights by float32's error (< 1e-7) times the learning rate, which
-    decisions almost never resolve. Acting keeps float64: U_g ranks candidates whose values may differ by
-    less than 1e-7, and float32 there reranked about 20 of 159,000 candidate sets in an ``icdl2022`` run,
-    which made every run a new draw (docs/results/dev/README.md, "The nineteenth")."""
+    most of it in training; the step then moves the weights by float32's error (< 1e-7) times the
+    learning rate, which decisions almost never resolve. Acting keeps float64: U_g ranks candidates whose
+    values may differ by less than 1e-7, and float32 there reranked about 20 of 159,000 candidate sets in
+    an ``icdl2022`` run, which made every run a new draw (docs/results/dev/README.md, "The nineteenth")."""
     return np.tanh(h, out=h, dtype=np.float32, casting="unsafe")
 
 
