@@ -34,7 +34,7 @@ def main() -> None:
         u = forward(model, x)
         if model.trained and len(x) > 1:
             h = x @ model.w1 * model.config.input_gain + model.b1
-            u32 = experts._sigmoid_in_place(experts._tanh32_in_place(h) @ model.w2 + model.b2)  # the SGD step's
+            u32 = experts._sigmoid_of_sum(experts._tanh32_in_place(h) @ model.w2, model.b2)  # the SGD step's
             bucket = min(int(u.max() * 10), 9)
             ranked[bucket] += 1
             differ[bucket] += int(u32.argmax() != u.argmax())

@@ -214,10 +214,11 @@ def _tanh32_in_place(h: Array) -> Array:
     return np.tanh(h, out=h, dtype=np.float32, casting="unsafe")
 
 
-def _sigmoid_in_place(z: Array) -> Array:
-    """1 / (1 + exp(-z)), overwriting ``z``: U_g is evaluated at every step and trained 200,000 times a
-    run, so allocations count."""
-    np.exp(np.negative(z, out=z), out=z)
+def _sigmoid_of_sum(z: Array, b: float) -> Array:
+    """1 / (1 + exp(-(z + b))), overwriting ``z``: U_g is evaluated at every step and trained 200,000
+    times a run, on arrays so small that each numpy call costs more than its arithmetic. ``-b - z`` is
+    ``-(z + b)`` to the bit (IEEE rounding is symmetric), in one call instead of two."""
+    np.exp(np.subtract(-b, z, out=z), out=z)
     z += 1.0
     return np.divide(1.0, z, out=z)
 
@@ -257,9 +258,7 @@ class UtilityModel:
         if self.config.input_gain != 1.0:
             h *= self.config.input_gain
         h += self.b1
-        z = np.tanh(h, out=h) @ self.w2
-        z += self.b2
-        return _sigmoid_in_place(z)
+        return _sigmoid_of_sum(np.tanh(h, out=h) @ self.w2, self.b2)
 
     def add_trace(self, states: Array, labels: Array) -> None:
         """Store the states of a success trace with their decaying labels."""
@@ -317,8 +316,8 @@ class UtilityModel:
         batch = min(32, size + negatives)
         recent = round(self.config.recent_share * batch) if since else 0
         for idx in self._batch_indices(rng, size + negatives, batch, since, recent):
-            rows = np.minimum(idx, size - 1)
-            x, y = self._x[rows], self._y[rows]
+            rows = np.minimum(idx, size - 1) if negatives else idx
+            x, y = self._x.take(rows, 0), self._y.take(rows)  # take: fancy indexing at a third of the cost
             if negatives:  # indices past the buffer draw from the negatives' ring
                 past = idx >= size
                 x[past], y[past] = self._negatives[idx[past] - size], 0.0
@@ -365,23 +364,24 @@ class UtilityModel:
             h *= gain
         h += self.b1
         _tanh32_in_place(h)  # in place, as the arrays below
-        z = h @ self.w2
-        z += self.b2
-        p = _sigmoid_in_place(z)
+        p = _sigmoid_of_sum(h @ self.w2, self.b2)
         g = p - y
         g /= len(y)  # d(BCE)/dz for a sigmoid output
         gh = g[:, None] * self.w2  # the outer product g w2^T
         slope = h * h
         np.subtract(1.0, slope, out=slope)
         gh *= slope
+        # np.add.reduce is ndarray.sum without its Python wrapper. lr * (h^T g) has the bits of
+        # (lr h^T) g when lr is a power of two (the default 0.5), with one pass over h fewer.
         lr = self.config.learning_rate
-        self.w2 -= lr * h.T @ g
-        self.b2 -= lr * g.sum()
+        self.w2 -= lr * (h.T @ g)
+        self.b2 -= lr * float(np.add.reduce(g))
         step = x.T @ gh
         if gain != 1.0:
             step *= gain
         if self._active is not None:
             step *= self._active[:, None]  # silent components stay at zero weight
-        self.w1 -= lr * step
-        self.b1 -= lr * gh.sum(0)
+        step *= lr
+        self.w1 -= step
+        self.b1 -= lr * np.add.reduce(gh, 0)
         return p
