@@ -52,7 +52,8 @@ def novelty(predicted: Array, visited: Array, visited_sq: Array | None = None, n
     d2 -= (2.0 * predicted) @ visited.T  # doubling is exact: the same bits as 2 * (P @ V.T), fewer flops
     if 0 < neighbours < d2.shape[1]:
         d2 = np.partition(d2, neighbours - 1, axis=1)[:, :neighbours]
-    return np.sqrt(np.sqrt(np.maximum(d2, 0.0, out=d2), out=d2), out=d2).sum(axis=1) / d2.shape[1]
+    # np.add.reduce: ndarray.sum without its Python wrapper (the same reduction)
+    return np.add.reduce(np.sqrt(np.sqrt(np.maximum(d2, 0.0, out=d2), out=d2), out=d2), 1) / d2.shape[1]
 
 
 class TrialMemory:
