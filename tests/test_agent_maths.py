@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hgrail.agent.competence import Competence, CompetenceConfig, competence_improvement
-from hgrail.agent.experts import ExpertConfig, UtilityModel
+from hgrail.agent.experts import ExpertConfig, UtilityModel, _sigmoid_of_sum
 from hgrail.agent.exploration import TrialMemory, candidate_actions, novelty
 from hgrail.agent.goal_discovery import GoalDiscoveryConfig, GoalRepresentation, changed_mask, detect
 from hgrail.agent.goal_matching import GoalMatchingConfig, flags, is_achieved, mismatch, same_goal
@@ -643,6 +643,16 @@ def test_utility_model_is_the_float64_mlp_and_its_step_the_bce_gradient_step():
     np.testing.assert_allclose(u.b2, before[3] - lr * g.sum(), rtol=0, atol=1e-8)
     np.testing.assert_allclose(u.w1, before[0] - lr * x.T @ ((g[:, None] * before[2]) * (1 - h * h)),
                                rtol=0, atol=1e-8)
+
+
+def test_utility_step_reorderings_keep_the_bits():
+    """The fewer numpy calls of U_g's hot path change no bit: ``-b - z`` is ``-(z + b)`` (round to nearest
+    is symmetric), and a power-of-two learning rate may scale before or after a product."""
+    rng = np.random.default_rng(19)
+    z, b = rng.normal(0.0, 5.0, 10_000), float(rng.normal())
+    assert np.array_equal(_sigmoid_of_sum(z.copy(), b), 1.0 / (1.0 + np.exp(-(z + b))))
+    h, g = np.tanh(rng.normal(size=(32, 64))), rng.normal(size=32) / 32
+    assert np.array_equal((0.5 * h.T) @ g, 0.5 * (h.T @ g))
 
 
 def test_utility_buffer_is_a_ring():
