@@ -124,10 +124,13 @@ def test_run_writes_the_run_folder_and_refuses_to_overwrite(capsys, tmp_path):
     assert code == 2 and "--overwrite" in err and (out / "epochs.parquet").read_bytes() == before
 
 
-@pytest.mark.parametrize("model, noted", [("learned", True), ("exact", False)])
-def test_a_learned_world_model_on_the_plane_gets_a_note(capsys, tmp_path, model, noted):
-    """Reach2D does not perceive the heading: `run` says so, and how to use the env's own model instead."""
+@pytest.mark.parametrize("model, note", [("auto", "the experts plan with the env's own forward model"),
+                                         ("learned", "--set agent.world_model=exact"), ("exact", None)])
+def test_the_world_model_on_the_plane_gets_a_note(capsys, tmp_path, model, note):
+    """Reach2D does not perceive the heading: `run` says which model plans, and how to use the env's own."""
     code, _, err = run(capsys, "run", "--scenario", "icdl2022-reach", "--epochs", "1", "--quiet", "--out",
                        str(tmp_path / "r"), "--set", f"agent.world_model={model}")
-    assert code == 0 and ("does not perceive the heading" in err) == noted
-    assert not noted or "--set agent.world_model=exact" in err
+    assert code == 0 and ("does not perceive the heading" in err) == (note is not None)
+    assert note is None or note in err
+
+

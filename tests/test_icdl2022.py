@@ -9,7 +9,9 @@ from PIL import Image
 
 from hgrail.cli import main
 from hgrail.config import ExperimentConfig, system_config
-from hgrail.envs import make_env
+from hgrail.envs import make_env, world_model_kind
+from hgrail.envs.reach2d_v0 import Reach2DEnv
+from hgrail.envs.tabletop_v0 import TabletopEnv
 from hgrail.experiment.driver import Run
 from hgrail.experiment.given import EnvForwardModel
 from hgrail.report.compare import load_reference
@@ -37,6 +39,20 @@ def test_preset_runs_with_given_goals_and_the_exact_model():
     given = [e for e in run.result.events if e["kind"] == "discovery"]
     assert [e["detail"] for e in given] == ["given"] * 6 and {e["epoch"] for e in given} == {0}
     assert max(r["score"] for r in run.result.evaluation) > 0  # it learns something in 30 epochs
+
+
+def test_auto_plans_with_the_exact_model_only_where_the_perception_hides_the_move():
+    """The plane hides the heading: auto is its exact model; the tabletop perceives its moves: learned."""
+    class HidesWithoutModel:
+        hidden_state = "a wheel's angle"
+
+    assert system_config("hgrail").world_model == "auto"
+    assert world_model_kind("auto", Reach2DEnv) == "exact" and world_model_kind("auto", TabletopEnv) == "learned"
+    assert world_model_kind("auto", HidesWithoutModel) == "learned"  # nothing better to plan with
+    assert world_model_kind("learned", Reach2DEnv) == "learned" and world_model_kind("exact", TabletopEnv) == "exact"
+    assert isinstance(Run(short("hgrail")).agent.world_model, EnvForwardModel)
+    tabletop = ExperimentConfig(scenario="rldm2025-tabletop", system="hgrail", agent=system_config("hgrail"))
+    assert not isinstance(Run(tabletop).agent.world_model, EnvForwardModel)
 
 
 def test_exact_model_predicts_the_next_perception():

@@ -363,16 +363,24 @@ def _note_schedule(scenario: Scenario, epochs: int) -> None:
 
 
 def _note_world_model(scenario: Scenario, configs: list[ExperimentConfig]) -> None:
-    """Warn when a learned world model meets an env whose perception hides what its moves depend on."""
-    from .envs import hidden_state
+    """Say which world model plans on an env whose perception hides what its moves depend on."""
+    from .envs import env_class, world_model_kind
 
-    hidden = hidden_state(scenario)
-    if hidden and any(c.agent.world_model == "learned" for c in configs):
-        horizon = SYSTEMS["icdl2022"]["experts.trace_length"]
+    env = env_class(scenario)
+    hidden = getattr(env, "hidden_state", None)
+    if not hidden:
+        return
+    horizon = SYSTEMS["icdl2022"]["experts.trace_length"]
+    labels = (f"--set agent.experts.trace_length={horizon} gives labels as far back as the plane's long trips, "
+              "as the icdl2022 preset does")
+    if any(world_model_kind(c.agent.world_model, env) == "learned" for c in configs):
         print(f"note: env {scenario.env!r} does not perceive {hidden} its actions depend on, so a learned world "
               "model cannot predict its moves and the experts learn little; pass --set agent.world_model=exact "
-              f"(the env's own model) and --set agent.experts.trace_length={horizon} (labels as far back as the "
-              "plane's long trips), as the icdl2022 preset does", file=sys.stderr)
+              f"(the env's own model); {labels}", file=sys.stderr)
+    elif any(c.agent.world_model == "auto" for c in configs):
+        print(f"note: env {scenario.env!r} does not perceive {hidden} its actions depend on: the experts plan "
+              "with the env's own forward model, as the authors did there (agent.world_model=auto; =learned "
+              f"learns one, which cannot predict these moves); {labels}", file=sys.stderr)
 
 
 def _backend(args: argparse.Namespace):

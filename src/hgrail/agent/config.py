@@ -21,7 +21,7 @@ from .subgoal_selector import SubGoalSelectorConfig
 __all__ = ["AgentConfig", "ConfigError", "Goals", "WorldModelKind", "Skills"]
 
 Goals = Literal["discovered", "given"]
-WorldModelKind = Literal["learned", "exact"]
+WorldModelKind = Literal["auto", "learned", "exact"]
 Skills = Literal["learned", "oracle"]
 
 
@@ -43,8 +43,12 @@ class AgentConfig:
     """Trials per epoch."""
     goals: Goals = "discovered"
     """discovered (from camera frames) or given (preloaded from the scenario, as the ICDL-2022 code does)."""
-    world_model: WorldModelKind = "learned"
-    """learned (online, from every transition) or exact (the env's own forward model, where it has one)."""
+    world_model: WorldModelKind = "auto"
+    """learned (online, from every transition), exact (the env's own forward model, where it has one), or
+    auto: exact where the env's perception hides what its moves depend on (its ``hidden_state``: the
+    heading on the ICDL-2022 plane, where the authors too planned with the simulator) and the env offers
+    the model, learned everywhere else. A learned model cannot predict a move whose effect the perception
+    does not determine (SPEC §5.7: "the environment's exact kinematic model where the env offers one")."""
     skills: Skills = "learned"
     """learned utility models, or oracle (scripted from the env's geometry: the diagnostic upper bound)."""
     goal_discovery: GoalDiscoveryConfig = field(default_factory=GoalDiscoveryConfig)
@@ -61,5 +65,5 @@ class AgentConfig:
             raise ConfigError("max_trial_steps and max_trials_per_epoch must be >= 1")
         if self.goals not in get_args(Goals) or self.world_model not in get_args(WorldModelKind) \
                 or self.skills not in get_args(Skills):
-            raise ConfigError("agent.goals must be discovered|given, agent.world_model learned|exact and "
+            raise ConfigError("agent.goals must be discovered|given, agent.world_model auto|learned|exact and "
                               "agent.skills learned|oracle")

@@ -13,7 +13,7 @@ from gymnasium.envs.registration import load_env_creator
 
 from ..scenarios import Scenario, ScenarioError, load_scenario
 
-__all__ = ["ENV_IDS", "REAL_ENV_ID", "make_env", "hidden_state"]
+__all__ = ["ENV_IDS", "REAL_ENV_ID", "make_env", "env_class", "hidden_state", "world_model_kind"]
 
 # scenario ``env`` key -> (Gymnasium id, entry point, default scenario)
 ENV_IDS = {
@@ -45,7 +45,21 @@ def make_env(scenario: str | Scenario, robot: str | None = None, **kwargs: Any) 
     return gym.make(env_id, scenario=loaded, disable_env_checker=True, **kwargs)
 
 
+def env_class(scenario: Scenario) -> type[gym.Env]:
+    """The env class ``scenario`` targets (without making it)."""
+    return load_env_creator(ENV_IDS[scenario.env][1])
+
+
 def hidden_state(scenario: Scenario) -> str | None:
     """What the env of ``scenario`` leaves out of its perception although an action's effect depends on it
     (its class's ``hidden_state``; None for an env whose perception determines the effect of a move)."""
-    return getattr(load_env_creator(ENV_IDS[scenario.env][1]), "hidden_state", None)
+    return getattr(env_class(scenario), "hidden_state", None)
+
+
+def world_model_kind(kind: str, env: Any) -> str:
+    """The world model ``agent.world_model = kind`` gives a run on ``env`` (an env or its class): ``auto``
+    is the env's exact model where the perception hides what a move depends on (``hidden_state``) and the
+    env offers that model (``predict_perception``), the learned one everywhere else."""
+    if kind != "auto":
+        return kind
+    return "exact" if getattr(env, "hidden_state", None) and hasattr(env, "predict_perception") else "learned"

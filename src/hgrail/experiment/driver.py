@@ -24,7 +24,7 @@ from ..agent.agent import EpochRecord, HGrailAgent
 from ..agent.motivation_selector import COMPETENCE
 from ..agent.subgoal_selector import greedy_chain
 from ..config import ConfigError, ExperimentConfig
-from ..envs import make_env
+from ..envs import make_env, world_model_kind
 from ..scenarios import Scenario, load_scenario
 from ..seeding import make_rngs
 from .given import EnvForwardModel, given_goals
@@ -90,7 +90,7 @@ class Run:
         return slots
 
     def _exact_model(self) -> EnvForwardModel | None:
-        if self.config.agent.world_model != "exact":
+        if world_model_kind(self.config.agent.world_model, self.env.unwrapped) != "exact":
             return None
         if not hasattr(self.env.unwrapped, "predict_perception"):
             raise ConfigError(f"agent.world_model=exact: env {self.scenario.env!r} has no exact forward model; "
