@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -132,5 +133,7 @@ def test_the_world_model_on_the_plane_gets_a_note(capsys, tmp_path, model, note)
                        str(tmp_path / "r"), "--set", f"agent.world_model={model}")
     assert code == 0 and ("does not perceive the heading" in err) == (note is not None)
     assert note is None or note in err
+    meta = json.loads((tmp_path / "r" / "meta.json").read_text())
+    assert meta["world_model"] == ("learned" if model == "learned" else "exact")  # what planned, in the folder
 
 

@@ -45,6 +45,7 @@ class RunResult:
     wall_time: float = 0.0
     env_steps: int = 0  #: training steps
     eval_steps: int = 0  #: steps of the frozen test epochs
+    world_model: str = ""  #: what the agent plans with: exact (the env's own model) or learned
 
 
 def scaled_phase_starts(scenario: Scenario, epochs: int) -> list[int]:
@@ -70,6 +71,7 @@ class Run:
             skills = OracleSkills(self.env.unwrapped, self.scenario, self.result.goal_map).make
         self.agent = HGrailAgent(config.agent, self.env.observation_space, self.env.action_space, rngs,
                                  world_model=self._exact_model(), skills=skills, slots=self._slots())
+        self._record_world_model()
         self.env.reset(seed=rngs.env)
         self.eval_rngs = make_rngs(eval_seed)
         self.eval_candidates = self.agent.candidate_pool()
@@ -80,6 +82,9 @@ class Run:
             for i, goal in enumerate(self.scenario.goals):
                 self.result.goal_map[i] = goal.name
                 self.result.events.append(_event(0, "discovery", goal=i, ground_truth=goal.name, detail="given"))
+
+    def _record_world_model(self) -> None:
+        self.result.world_model = "exact" if isinstance(self.agent.world_model, EnvForwardModel) else "learned"
 
     def _slots(self) -> np.ndarray | None:
         """The env's object slots (``experts.slot_dropout`` needs them)."""
@@ -192,6 +197,7 @@ class Run:
         self.env.set_state(env_state)
         if isinstance(self.agent.world_model, EnvForwardModel):
             self.agent.world_model.bind(self.env)
+        self._record_world_model()  # a checkpoint of a version before the field
 
 
 def _event(epoch: int, kind: str, **fields: Any) -> dict[str, Any]:

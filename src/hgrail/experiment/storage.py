@@ -72,7 +72,7 @@ def write_run(out: Path, config: ExperimentConfig, result: RunResult, scenario_t
         "hgrail": __version__, "python": sys.version.split()[0], "numpy": np.__version__,
         "pyarrow": pa.__version__, "platform": platform.platform(), "seed": config.seed,
         "wall_time_s": round(result.wall_time, 3), "env_steps": result.env_steps,
-        "eval_steps": result.eval_steps,
+        "eval_steps": result.eval_steps, "world_model": result.world_model,
         "goal_map": {str(k): v for k, v in sorted(result.goal_map.items())},
     }
     atomic_write(out / META_FILE, lambda p: p.write_text(json.dumps(meta, indent=2) + "\n"))
