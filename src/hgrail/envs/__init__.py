@@ -13,7 +13,7 @@ from gymnasium.envs.registration import load_env_creator
 
 from ..scenarios import Scenario, ScenarioError, load_scenario
 
-__all__ = ["ENV_IDS", "REAL_ENV_ID", "make_env", "env_class", "hidden_state", "world_model_kind"]
+__all__ = ["ENV_IDS", "REAL_ENV_ID", "make_env", "env_class", "world_model_kind"]
 
 # scenario ``env`` key -> (Gymnasium id, entry point, default scenario)
 ENV_IDS = {
@@ -48,12 +48,6 @@ def make_env(scenario: str | Scenario, robot: str | None = None, **kwargs: Any) 
 def env_class(scenario: Scenario) -> type[gym.Env]:
     """The env class ``scenario`` targets (without making it)."""
     return load_env_creator(ENV_IDS[scenario.env][1])
-
-
-def hidden_state(scenario: Scenario) -> str | None:
-    """What the env of ``scenario`` leaves out of its perception although an action's effect depends on it
-    (its class's ``hidden_state``; None for an env whose perception determines the effect of a move)."""
-    return getattr(env_class(scenario), "hidden_state", None)
 
 
 def world_model_kind(kind: str, env: Any) -> str:

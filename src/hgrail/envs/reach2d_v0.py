@@ -48,7 +48,8 @@ class Reach2DEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.floa
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
     hidden_state = "the heading"
     """What an action's effect depends on that the perception leaves out: a learned world model cannot
-    predict this env's moves (:func:`hgrail.envs.hidden_state`)."""
+    predict this env's moves, so ``agent.world_model = "auto"`` plans with :meth:`predict_perception`
+    (:func:`hgrail.envs.world_model_kind`)."""
 
     def __init__(self, scenario: str | Scenario = "icdl2022-reach", *, image_size: int = 64,
                  image_noise: float = 0.0, render_mode: str | None = None, move: float = 50.0,
