@@ -28,6 +28,7 @@ AUTHORS: dict[str, Any] = {
     "experts.anti_trace_patience": 1,
     "experts.explore_after_anti_trace": False,
     "experts.label_by_path": False,
+    "experts.trace_length": 15,  # the authors' on every env
     "experts.train_batches": 16,
     "experts.hidden": 32,
     "experts.novelty_neighbours": 0,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import gymnasium as gym
@@ -24,7 +24,7 @@ from ..seeding import Rngs
 from . import goal_matching
 from .competence import Competence
 from .config import AgentConfig
-from .experts import AntiTrace, UtilityModel
+from .experts import AUTHORS_TRACE_LENGTH, AntiTrace, UtilityModel
 from .exploration import CandidatePool, SeenRange, TrialMemory, brownian
 from .goal_discovery import GoalRepresentation, GoalRepresentationMap, detect
 from .goal_matching import holds, lowest_goal
@@ -106,6 +106,8 @@ class HGrailAgent:
     def __init__(self, config: AgentConfig, observation_space: gym.spaces.Dict, action_space: gym.spaces.Box,
                  rngs: Rngs, world_model: ForwardModel | None = None,
                  skills: Callable[[int], UtilityModel] | None = None, slots: NDArray | None = None) -> None:
+        if not config.experts.trace_length:  # 0 with no env horizon given (hgrail.envs.label_horizon)
+            config = replace(config, experts=replace(config.experts, trace_length=AUTHORS_TRACE_LENGTH))
         self.config = config
         self.slots = slots
         self.rngs = rngs

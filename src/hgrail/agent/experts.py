@@ -29,6 +29,9 @@ __all__ = ["ExpertConfig", "UtilityModel", "AntiTrace"]
 Array = NDArray[np.float64]
 
 
+AUTHORS_TRACE_LENGTH = 15  #: the authors' short-term trace buffer, the last 15 perceptions (SPEC §5.7)
+
+
 @dataclass(frozen=True)
 class ExpertConfig:
     """Experts, utility models and the world model."""
@@ -39,9 +42,11 @@ class ExpertConfig:
     """Smallest best U_g for the expert to be in control."""
     min_traces: int = 4
     """Success traces U_g must hold before the expert may take control (authors: certainty x 0.05 while <= 3)."""
-    trace_length: int = 15
+    trace_length: int = 0
     """Steps before a success that get a label, 1 - k / trace_length: U_g is blind beyond it, so it bounds
-    how far from its goal an expert takes control (the authors' 15; the icdl2022 preset 30)."""
+    how far from its goal an expert takes control. 0 (the default): the env's ``label_horizon`` where it
+    declares one (the ICDL-2022 plane: 30, as its starts lie up to 45 moves from a ball), else the
+    authors' 15 (:func:`hgrail.envs.label_horizon`)."""
     label_by_path: bool = True
     """SPEC §5.9 (off in hgrail-authors): k in the label 1 - k / trace_length counts the path to the
     success in full-speed moves (the sum of the speeds), not the steps, so slow moves next to the goal
@@ -160,9 +165,9 @@ class ExpertConfig:
     object appearing after a change does not move U_g through weights that were never trained."""
 
     def __post_init__(self) -> None:
-        if self.n_candidates < 1 or not 0 < self.certainty_threshold < 1 or self.trace_length < 1 \
+        if self.n_candidates < 1 or not 0 < self.certainty_threshold < 1 or self.trace_length < 0 \
                 or self.anti_trace_patience < 1 or self.min_traces < 1:
-            raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 1, "
+            raise ValueError("experts: n_candidates >= 1, certainty_threshold in (0, 1), trace_length >= 0, "
                              "anti_trace_patience >= 1, min_traces >= 1")
         if self.hidden < 1 or self.learning_rate <= 0 or self.buffer_size < 32 or self.world_model_refit < 1 \
                 or self.negative_memory < 0 or not 0 <= self.slot_dropout < 1 or not 0 <= self.recent_share <= 1 \

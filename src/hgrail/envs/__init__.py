@@ -13,7 +13,7 @@ from gymnasium.envs.registration import load_env_creator
 
 from ..scenarios import Scenario, ScenarioError, load_scenario
 
-__all__ = ["ENV_IDS", "REAL_ENV_ID", "make_env", "env_class", "world_model_kind"]
+__all__ = ["ENV_IDS", "REAL_ENV_ID", "make_env", "env_class", "world_model_kind", "label_horizon"]
 
 # scenario ``env`` key -> (Gymnasium id, entry point, default scenario)
 ENV_IDS = {
@@ -57,3 +57,10 @@ def world_model_kind(kind: str, env: Any) -> str:
     if kind != "auto":
         return kind
     return "exact" if getattr(env, "hidden_state", None) and hasattr(env, "predict_perception") else "learned"
+
+
+
+def label_horizon(trace_length: int, env: Any) -> int:
+    """``experts.trace_length`` for a run on ``env`` (an env or its class): 0 becomes the env's
+    ``label_horizon`` where it declares one; the agent reads a 0 left as the authors' 15."""
+    return trace_length or getattr(env, "label_horizon", 0)

@@ -50,6 +50,11 @@ class Reach2DEnv(SceneEnvMixin, gym.Env[dict[str, NDArray[Any]], NDArray[np.floa
     """What an action's effect depends on that the perception leaves out: a learned world model cannot
     predict this env's moves, so ``agent.world_model = "auto"`` plans with :meth:`predict_perception`
     (:func:`hgrail.envs.world_model_kind`)."""
+    label_horizon = 30
+    """Steps before a success U_g labels (``experts.trace_length = 0``, the default): a partial reset puts
+    the end effector up to 45 moves of 50 units from a ball, three times the tabletop's 15, and U_g is
+    blind beyond its labels (chosen on seeds 10-14 and two development planes for the icdl2022 preset,
+    docs/results/dev/README.md, "The eighteenth"; for every system since "The twenty-first")."""
 
     def __init__(self, scenario: str | Scenario = "icdl2022-reach", *, image_size: int = 64,
                  image_noise: float = 0.0, render_mode: str | None = None, move: float = 50.0,

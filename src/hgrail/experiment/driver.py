@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -23,8 +23,8 @@ import numpy as np
 from ..agent.agent import EpochRecord, HGrailAgent
 from ..agent.motivation_selector import COMPETENCE
 from ..agent.subgoal_selector import greedy_chain
-from ..config import ConfigError, ExperimentConfig
-from ..envs import make_env, world_model_kind
+from ..config import AgentConfig, ConfigError, ExperimentConfig
+from ..envs import label_horizon, make_env, world_model_kind
 from ..scenarios import Scenario, load_scenario
 from ..seeding import make_rngs
 from .given import EnvForwardModel, given_goals
@@ -69,7 +69,7 @@ class Run:
         skills = None
         if config.agent.skills == "oracle":  # the diagnostic upper bound: reads ground truth by design
             skills = OracleSkills(self.env.unwrapped, self.scenario, self.result.goal_map).make
-        self.agent = HGrailAgent(config.agent, self.env.observation_space, self.env.action_space, rngs,
+        self.agent = HGrailAgent(self._agent_config(), self.env.observation_space, self.env.action_space, rngs,
                                  world_model=self._exact_model(), skills=skills, slots=self._slots())
         self._record_world_model()
         self.env.reset(seed=rngs.env)
@@ -82,6 +82,12 @@ class Run:
             for i, goal in enumerate(self.scenario.goals):
                 self.result.goal_map[i] = goal.name
                 self.result.events.append(_event(0, "discovery", goal=i, ground_truth=goal.name, detail="given"))
+
+    def _agent_config(self) -> AgentConfig:
+        """The agent's config, with the env's label horizon for ``experts.trace_length = 0``."""
+        experts = self.config.agent.experts
+        horizon = label_horizon(experts.trace_length, self.env.unwrapped)
+        return replace(self.config.agent, experts=replace(experts, trace_length=horizon))
 
     def _record_world_model(self) -> None:
         self.result.world_model = "exact" if isinstance(self.agent.world_model, EnvForwardModel) else "learned"
