@@ -8,8 +8,8 @@ import numpy as np
 from PIL import Image
 
 from hgrail.cli import main
-from hgrail.config import ExperimentConfig, system_config
-from hgrail.envs import make_env, world_model_kind
+from hgrail.config import ExperimentConfig, apply_overrides, system_config
+from hgrail.envs import label_horizon, make_env, world_model_kind
 from hgrail.envs.reach2d_v0 import Reach2DEnv
 from hgrail.envs.tabletop_v0 import TabletopEnv
 from hgrail.experiment.driver import Run
@@ -53,6 +53,19 @@ def test_auto_plans_with_the_exact_model_only_where_the_perception_hides_the_mov
     assert isinstance(Run(short("hgrail")).agent.world_model, EnvForwardModel)
     tabletop = ExperimentConfig(scenario="rldm2025-tabletop", system="hgrail", agent=system_config("hgrail"))
     assert not isinstance(Run(tabletop).agent.world_model, EnvForwardModel)
+
+
+def test_the_plane_labels_as_far_back_as_its_trips_unless_told():
+    """trace_length 0 (the default) is the env's label_horizon: 30 on the plane, the authors' 15 elsewhere;
+    a value given, and hgrail-authors' 15, stay as they are."""
+    def horizon(system: str, scenario: str = "icdl2022-reach", **overrides) -> int:
+        agent = apply_overrides(system_config(system), overrides)
+        return Run(ExperimentConfig(scenario=scenario, system=system, agent=agent)).agent.config.experts.trace_length
+
+    assert system_config("hgrail").experts.trace_length == 0
+    assert horizon("hgrail") == 30 and horizon("hgrail", "rldm2025-tabletop") == 15
+    assert horizon("hgrail-authors") == 15 and horizon("hgrail", **{"experts.trace_length": 12}) == 12
+    assert label_horizon(0, TabletopEnv) == 0 and label_horizon(0, Reach2DEnv) == 30 == label_horizon(30, Reach2DEnv)
 
 
 def test_exact_model_predicts_the_next_perception():

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .config import SYSTEMS, ConfigError, ExperimentConfig, apply_overrides
+from .config import ConfigError, ExperimentConfig, apply_overrides
 from .robot.link import SafetyStop
 from .robot.robot_file import RobotFileError
 from .scenarios import Scenario, ScenarioError, builtin_names, load_scenario
@@ -370,17 +370,14 @@ def _note_world_model(scenario: Scenario, configs: list[ExperimentConfig]) -> No
     hidden = getattr(env, "hidden_state", None)
     if not hidden:
         return
-    horizon = SYSTEMS["icdl2022"]["experts.trace_length"]
-    labels = (f"--set agent.experts.trace_length={horizon} gives labels as far back as the plane's long trips, "
-              "as the icdl2022 preset does")
     if any(world_model_kind(c.agent.world_model, env) == "learned" for c in configs):
         print(f"note: env {scenario.env!r} does not perceive {hidden} its actions depend on, so a learned world "
               "model cannot predict its moves and the experts learn little; pass --set agent.world_model=exact "
-              f"(the env's own model); {labels}", file=sys.stderr)
+              "(the env's own model)", file=sys.stderr)
     elif any(c.agent.world_model == "auto" for c in configs):
         print(f"note: env {scenario.env!r} does not perceive {hidden} its actions depend on: the experts plan "
               "with the env's own forward model, as the authors did there (agent.world_model=auto; =learned "
-              f"learns one, which cannot predict these moves); {labels}", file=sys.stderr)
+              "learns one, which cannot predict these moves)", file=sys.stderr)
 
 
 def _backend(args: argparse.Namespace):
