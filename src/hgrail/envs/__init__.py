@@ -59,7 +59,6 @@ def world_model_kind(kind: str, env: Any) -> str:
     return "exact" if getattr(env, "hidden_state", None) and hasattr(env, "predict_perception") else "learned"
 
 
-
 def label_horizon(trace_length: int, env: Any) -> int:
     """``experts.trace_length`` for a run on ``env`` (an env or its class): 0 becomes the env's
     ``label_horizon`` where it declares one; the agent reads a 0 left as the authors' 15."""
