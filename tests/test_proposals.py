@@ -50,9 +50,13 @@ def _after_change(agent):
     return run_experiment(ExperimentConfig(epochs=120, eval_every=60, eval_epochs=1, agent=agent)).epochs
 
 
-def _epochs(agent, epochs=40):
-    config = ExperimentConfig(epochs=epochs, eval_every=20, eval_epochs=2, agent=agent)
+def _epochs(agent, epochs=40, scenario="rldm2025-tabletop"):
+    config = ExperimentConfig(scenario=scenario, epochs=epochs, eval_every=20, eval_epochs=2, agent=agent)
     return run_experiment(config).epochs
+
+
+# A mechanism that acts only on an env that declares something: tested on such an env.
+ON_ENV = {"experts.trace_length": "icdl2022-reach"}  # the plane's label_horizon
 
 
 # A mechanism that refines another one acts only with it.
@@ -71,7 +75,8 @@ def test_each_mechanism_alone_changes_what_the_agent_does(key):
         assert _after_change(alone) != _after_change(base)
         return
     epochs = 120 if key == "experts.relabel_radius" else 40  # needs negatives, then a success next to one
-    assert _epochs(alone, epochs) != _epochs(base, epochs)
+    scenario = ON_ENV.get(key, "rldm2025-tabletop")
+    assert _epochs(alone, epochs, scenario) != _epochs(base, epochs, scenario)
 
 
 def test_initial_goal_value():

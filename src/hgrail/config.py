@@ -28,7 +28,7 @@ AUTHORS: dict[str, Any] = {
     "experts.anti_trace_patience": 1,
     "experts.explore_after_anti_trace": False,
     "experts.label_by_path": False,
-    "experts.trace_length": 15,  # the authors' on every env
+    "experts.trace_length": 15,
     "experts.train_batches": 16,
     "experts.hidden": 32,
     "experts.novelty_neighbours": 0,
@@ -52,11 +52,10 @@ SYSTEMS: dict[str, dict[str, Any]] = {
     "hgrail-flat": {"subgoal_selector.mode": "flat"},
     "hgrail-random-goal": {"goal_selector.mode": "random"},
     # the authors' ICDL-2022 code: goals preloaded, no Motivation or State Selector, the exact forward model;
-    # U_g labels 30 moves before a success, as a start on the plane lies up to 45 moves from a ball and U_g
-    # knows nothing beyond its labels (chosen on seeds 10-14 and two generated planes: docs/results/dev/
-    # README.md, "The eighteenth"; on the tabletop every start is within 15 moves and 30 costs)
+    # U_g labels the plane's 30 moves before a success like every system but hgrail-authors (the env's
+    # label_horizon, docs/results/dev/README.md, "The eighteenth" and "The twenty-first")
     "icdl2022": {"use_motivation_selector": False, "use_state_selector": False, "goals": "given",
-                 "world_model": "exact", "experts.trace_length": 30},
+                 "world_model": "exact"},
     # diagnostic upper bound, never a baseline: skills scripted from the env's geometry (reads ground truth)
     "hgrail-oracle-skills": {"skills": "oracle", "world_model": "exact"},
 }

@@ -44,9 +44,9 @@ class ExpertConfig:
     """Success traces U_g must hold before the expert may take control (authors: certainty x 0.05 while <= 3)."""
     trace_length: int = 0
     """Steps before a success that get a label, 1 - k / trace_length: U_g is blind beyond it, so it bounds
-    how far from its goal an expert takes control. 0 (the default): the env's ``label_horizon`` where it
-    declares one (the ICDL-2022 plane: 30, as its starts lie up to 45 moves from a ball), else the
-    authors' 15 (:func:`hgrail.envs.label_horizon`)."""
+    how far from its goal an expert takes control. SPEC §5.9 (15 in hgrail-authors, the authors' on every
+    env): 0, the env's ``label_horizon`` where it declares one (the ICDL-2022 plane: 30, as its starts
+    lie up to 45 moves from a ball), else the authors' 15 (:func:`hgrail.envs.label_horizon`)."""
     label_by_path: bool = True
     """SPEC §5.9 (off in hgrail-authors): k in the label 1 - k / trace_length counts the path to the
     success in full-speed moves (the sum of the speeds), not the steps, so slow moves next to the goal
