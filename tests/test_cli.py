@@ -135,5 +135,3 @@ def test_the_world_model_on_the_plane_gets_a_note(capsys, tmp_path, model, note)
     assert note is None or note in err
     meta = json.loads((tmp_path / "r" / "meta.json").read_text())
     assert meta["world_model"] == ("learned" if model == "learned" else "exact")  # what planned, in the folder
-
-
