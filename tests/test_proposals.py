@@ -101,6 +101,32 @@ def test_replay_carries_value_back_along_a_chain():
     assert sel.row(0, 0)[1] == 0.0  # top goal 0 never reached: nothing to learn
 
 
+def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
+    """forget_contradicted: three counted failures in a row of goal 1 from a start it was reached from take
+    that start out of its record and zero its Q-values as a sub-goal (a success resets the count)."""
+    from hgrail.agent.agent import HGrailAgent
+    from hgrail.envs import make_env
+    from hgrail.seeding import make_rngs
+
+    env = make_env("rldm2025-tabletop")
+    config = apply_overrides(AgentConfig(), {"subgoal_selector.forget_contradicted": 3})
+    agent = HGrailAgent(config, env.observation_space, env.action_space, make_rngs(0))
+    for _ in range(3):
+        agent.competence.add_goal()
+        agent.subgoal_selector.add_goal()
+    agent.competence.reached_from[1].update({0b001, 0b100})
+    agent.subgoal_selector.row(2, 0b001)[:] = [0.2, 0.9, 0.5]
+    agent.subgoal_selector.remember(2, 0b001, 1, 1.0, 0b011)
+    for attempt in (0.0, 0.0, 1.0, 0.0, 0.0):  # the success starts the count again
+        agent._check_contradiction(1, 0b001, attempt)
+    assert 0b001 in agent.competence.reached_from[1] and agent.subgoal_selector.row(2, 0b001)[1] == 0.9
+    agent._check_contradiction(1, 0b001, 0.0)
+    assert agent.competence.reached_from[1] == {0b100}
+    assert list(agent.subgoal_selector.row(2, 0b001)) == [0.2, 0.0, 0.5] and agent.subgoal_selector.memory == []
+    agent._check_contradiction(1, 0b010, 0.0)  # never reached from there: nothing to contradict
+    assert agent._failures_in_a_row == {}
+
+
 def test_a_component_that_never_varied_has_no_say_until_it_does():
     """unseen_inputs_silent: an object absent from every trace (its slot constant) gets zero weight and
     no gradient; once it varies it starts from zero (U continuous) and learns."""
@@ -167,7 +193,8 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.other_goal_dead_ends": True, "experts.other_goal_unrecovered": True,
               "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True,
               "experts.novelty_across_trials": True, "experts.novelty_in_seen_range": True,
-              "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1}
+              "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1,
+              "subgoal_selector.forget_contradicted": 3}
 
 
 def _documented_5_9_settings() -> set[str]:

@@ -134,6 +134,7 @@ class HGrailAgent:
         self._discoveries: list[Discovery] = []
         self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
         self._unrecovered: list[tuple[int, int, NDArray]] = []  # other_goal_unrecovered: (goal, start, x)
+        self._failures_in_a_row: dict[tuple[int, int], int] = {}  # forget_contradicted: (goal, start) -> n
 
     def candidate_pool(self) -> CandidatePool:
         """A fresh pool of candidate actions for this agent's action space (an evaluation's own)."""
@@ -366,8 +367,23 @@ class HGrailAgent:
                                             self._feasible)
             if counted:
                 self.goal_selector.update(goal, self.competence.improvement(goal))
+        if self.config.subgoal_selector.forget_contradicted and subgoal is not None:
+            self._check_contradiction(subgoal, start, attempt)
         self.subgoal_selector.replay(self.rngs.subgoal, self._feasible)
         self.state_selector.add(self.flags)
+
+    def _check_contradiction(self, goal: int, start: int, attempt: float) -> None:
+        """Count the failures in a row of ``goal`` from a start it was reached from; at
+        ``forget_contradicted`` of them its preconditions are taken to have changed (SPEC §5.9 candidate)."""
+        key = (goal, start)
+        if attempt > 0 or start not in self.competence.reached_from[goal]:
+            self._failures_in_a_row.pop(key, None)
+            return
+        self._failures_in_a_row[key] = self._failures_in_a_row.get(key, 0) + 1
+        if self._failures_in_a_row[key] >= self.config.subgoal_selector.forget_contradicted:
+            del self._failures_in_a_row[key]
+            self.competence.retract(goal, start)
+            self.subgoal_selector.forget(goal)
 
     def _learn_experts(self, start: int, subgoal: int | None, newly: int, trace: list[NDArray[np.float64]],
                        moves: list[float], stall: NDArray[np.float64] | None, action: NDArray[np.float64]) -> None:

@@ -83,6 +83,11 @@ class Competence:
         del buffer[: max(0, len(buffer) - self.config.window)]
         return True
 
+    def retract(self, goal: int, start: int) -> None:
+        """``goal`` is no longer taken to be reachable from ``start`` (a contradicted record)."""
+        self.reached_from[goal].discard(start)
+        self._feasible.clear()
+
     def feasible(self, state: int, common: bool = False, slack: int = 0) -> int:
         """The goals (bitmask) reached before from a flag state whose true goals all hold in ``state``
         (all but ``slack`` of them); with ``common``, where the goals true in every such start hold."""

@@ -81,13 +81,20 @@ class SubGoalSelectorConfig:
     learn_uncounted: bool = False
     """SPEC §5.9 candidate: a failure from a flag state the sub-goal was never reached from (not counted
     by SPEC §5.3) still updates Q, so the selector learns not to spend trials on it there."""
+    forget_contradicted: int = 0
+    """SPEC §5.9 candidate: after this many counted failures in a row of a goal from a flag state it was
+    reached from, its preconditions are taken to have changed: that start leaves the goal's record (SPEC
+    §5.3), and every Q-value of the goal as a sub-goal, with the transitions kept for replay, is
+    forgotten. Values learned before an unseen change of preconditions otherwise live on wherever the
+    agent no longer goes, and frozen tests that go there try the goal again and again (0: off)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
-        if self.replay < 0 or self.replay_memory < 1 or self.feasible_shaping < 0 or self.feasible_slack < 0:
-            raise ValueError("subgoal_selector: replay >= 0, replay_memory >= 1, feasible_shaping >= 0 and "
-                             "feasible_slack >= 0")
+        if self.replay < 0 or self.replay_memory < 1 or self.feasible_shaping < 0 or self.feasible_slack < 0 \
+                or self.forget_contradicted < 0:
+            raise ValueError("subgoal_selector: replay >= 0, replay_memory >= 1, feasible_shaping >= 0, "
+                             "feasible_slack >= 0 and forget_contradicted >= 0")
         if not 0 <= self.feasible_explore <= 1:
             raise ValueError("subgoal_selector: feasible_explore in [0, 1]")
         if not 0 < self.tau_min <= self.tau_max or self.tau_fixed <= 0:
@@ -188,6 +195,14 @@ class SubGoalSelector:
         """Keep a counted transition for replay (the oldest goes beyond ``replay_memory``)."""
         self.memory.append((top, state, subgoal, attempt, next_state))
         del self.memory[: max(0, len(self.memory) - self.config.replay_memory)]
+
+    def forget(self, goal: int) -> None:
+        """Forget what was learned of ``goal`` as a sub-goal: its Q-value in every table, and the kept
+        transitions that attempted it (``forget_contradicted``)."""
+        for row in self.q.values():
+            if goal < len(row):
+                row[goal] = 0.0
+        self.memory = [m for m in self.memory if m[2] != goal]
 
     def replay(self, rng: np.random.Generator, feasible: Feasible | None = None) -> None:
         """Replay ``replay`` remembered transitions into the Q-tables of their learners. Values then
