@@ -103,7 +103,7 @@ def test_replay_carries_value_back_along_a_chain():
 
 def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
     """forget_contradicted: three counted failures in a row of goal 1 from a start it was reached from take
-    that start out of its record and zero its Q-values as a sub-goal (a success resets the count)."""
+    that start out of its record and zero its Q-values as a sub-goal there (a success resets the count)."""
     from hgrail.agent.agent import HGrailAgent
     from hgrail.envs import make_env
     from hgrail.seeding import make_rngs
@@ -116,6 +116,7 @@ def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
         agent.subgoal_selector.add_goal()
     agent.competence.reached_from[1].update({0b001, 0b100})
     agent.subgoal_selector.row(2, 0b001)[:] = [0.2, 0.9, 0.5]
+    agent.subgoal_selector.row(0, 0b100)[:] = [0.0, 0.7, 0.0]  # another start: kept
     agent.subgoal_selector.remember(2, 0b001, 1, 1.0, 0b011)
     for attempt in (0.0, 0.0, 1.0, 0.0, 0.0):  # the success starts the count again
         agent._check_contradiction(1, 0b001, attempt)
@@ -123,6 +124,7 @@ def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
     agent._check_contradiction(1, 0b001, 0.0)
     assert agent.competence.reached_from[1] == {0b100}
     assert list(agent.subgoal_selector.row(2, 0b001)) == [0.2, 0.0, 0.5] and agent.subgoal_selector.memory == []
+    assert agent.subgoal_selector.row(0, 0b100)[1] == 0.7
     agent._check_contradiction(1, 0b010, 0.0)  # never reached from there: nothing to contradict
     assert agent._failures_in_a_row == {}
 

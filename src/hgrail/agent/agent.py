@@ -383,7 +383,7 @@ class HGrailAgent:
         if self._failures_in_a_row[key] >= self.config.subgoal_selector.forget_contradicted:
             del self._failures_in_a_row[key]
             self.competence.retract(goal, start)
-            self.subgoal_selector.forget(goal)
+            self.subgoal_selector.forget(goal, start)
 
     def _learn_experts(self, start: int, subgoal: int | None, newly: int, trace: list[NDArray[np.float64]],
                        moves: list[float], stall: NDArray[np.float64] | None, action: NDArray[np.float64]) -> None:

@@ -83,10 +83,11 @@ class SubGoalSelectorConfig:
     by SPEC §5.3) still updates Q, so the selector learns not to spend trials on it there."""
     forget_contradicted: int = 0
     """SPEC §5.9 candidate: after this many counted failures in a row of a goal from a flag state it was
-    reached from, its preconditions are taken to have changed: that start leaves the goal's record (SPEC
-    §5.3), and every Q-value of the goal as a sub-goal, with the transitions kept for replay, is
-    forgotten. Values learned before an unseen change of preconditions otherwise live on wherever the
-    agent no longer goes, and frozen tests that go there try the goal again and again (0: off)."""
+    reached from, its preconditions there are taken to have changed: that start leaves the goal's record
+    (SPEC §5.3), and the goal's Q-values in it as a sub-goal, for every top goal, with the transitions
+    kept for replay that tried it from there, are forgotten. Values learned before an unseen change of
+    preconditions otherwise live on in states the agent seldom visits, and frozen tests that go there
+    try the goal again and again (0: off)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
@@ -196,13 +197,13 @@ class SubGoalSelector:
         self.memory.append((top, state, subgoal, attempt, next_state))
         del self.memory[: max(0, len(self.memory) - self.config.replay_memory)]
 
-    def forget(self, goal: int) -> None:
-        """Forget what was learned of ``goal`` as a sub-goal: its Q-value in every table, and the kept
-        transitions that attempted it (``forget_contradicted``)."""
-        for row in self.q.values():
-            if goal < len(row):
+    def forget(self, goal: int, state: int) -> None:
+        """Forget what was learned of ``goal`` as a sub-goal in flag state ``state``: its Q-value there for
+        every top goal, and the kept transitions that attempted it from there (``forget_contradicted``)."""
+        for (_, s), row in self.q.items():
+            if s == state and goal < len(row):
                 row[goal] = 0.0
-        self.memory = [m for m in self.memory if m[2] != goal]
+        self.memory = [m for m in self.memory if not (m[1] == state and m[2] == goal)]
 
     def replay(self, rng: np.random.Generator, feasible: Feasible | None = None) -> None:
         """Replay ``replay`` remembered transitions into the Q-tables of their learners. Values then
