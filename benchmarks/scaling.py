@@ -121,11 +121,13 @@ def figure(table: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = [("all_discovered", "epochs", "every goal discovered (median; gaps: never)"),
+    panels = [("final_competence", "mean test score", "competence at the last epoch (mean of seeds)"),
+              ("competent", "epochs", "mean competence >= 0.8 (median; gaps: never)"),
+              ("all_discovered", "epochs", "every goal discovered (median; gaps: never)"),
               ("cpu_s_per_epoch", "CPU s per epoch", "compute per epoch (evaluation included)"),
               ("peak_rss_mib", "MiB", "peak memory per run"),
               ("q_rows", "rows", "Sub-Goal Selector Q rows (top goal, state)")]
-    fig, axes = plt.subplots(1, len(panels), figsize=(16, 3.4))
+    fig, axes = plt.subplots(1, len(panels), figsize=(20, 3.4))
     for depth in sorted({r["depth"] for r in table}):
         rows = [r for r in table if r["depth"] == depth]
         for ax, (key, _, _) in zip(axes, panels):
@@ -135,8 +137,9 @@ def figure(table: list[dict], path: Path) -> None:
         ax.set(xlabel="goals N", ylabel=ylabel, title=title)
         ax.title.set_fontsize(9)
         ax.legend(fontsize=8)
-    axes[1].axhline(1.0, color="0.6", linewidth=0.8)
-    axes[3].set_yscale("log")
+    axes[0].set_ylim(0, 1.05)
+    axes[3].axhline(1.0, color="0.6", linewidth=0.8)  # the target: under 1 s per epoch
+    axes[5].set_yscale("log")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
