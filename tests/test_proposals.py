@@ -109,7 +109,7 @@ def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
     from hgrail.seeding import make_rngs
 
     env = make_env("rldm2025-tabletop")
-    config = apply_overrides(AgentConfig(), {"subgoal_selector.forget_contradicted": 3})
+    config = apply_overrides(AgentConfig(), {"subgoal_selector.forget_contradicted": 5})
     agent = HGrailAgent(config, env.observation_space, env.action_space, make_rngs(0))
     for _ in range(3):
         agent.competence.add_goal()
@@ -196,7 +196,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True,
               "experts.novelty_across_trials": True, "experts.novelty_in_seen_range": True,
               "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1,
-              "subgoal_selector.forget_contradicted": 3}
+              "subgoal_selector.forget_contradicted": 5}
 
 
 def _documented_5_9_settings() -> set[str]:
