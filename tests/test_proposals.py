@@ -109,7 +109,7 @@ def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
     from hgrail.seeding import make_rngs
 
     env = make_env("rldm2025-tabletop")
-    config = apply_overrides(AgentConfig(), {"subgoal_selector.forget_contradicted": 5})
+    config = apply_overrides(AgentConfig(), {"subgoal_selector.forget_contradicted": 3})
     agent = HGrailAgent(config, env.observation_space, env.action_space, make_rngs(0))
     for _ in range(3):
         agent.competence.add_goal()
