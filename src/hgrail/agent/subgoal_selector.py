@@ -200,8 +200,9 @@ class SubGoalSelector:
     def forget(self, goal: int, state: int) -> None:
         """Forget what was learned of ``goal`` as a sub-goal in flag state ``state``: its Q-value there for
         every top goal, and the kept transitions that attempted it from there (``forget_contradicted``)."""
-        for (_, s), row in self.q.items():
-            if s == state and goal < len(row):
+        for top in range(self.n_goals):
+            row = self.q.get((top, state))
+            if row is not None and goal < len(row):
                 row[goal] = 0.0
         self.memory = [m for m in self.memory if not (m[1] == state and m[2] == goal)]
 
