@@ -195,8 +195,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.other_goal_dead_ends": True, "experts.other_goal_unrecovered": True,
               "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True,
               "experts.novelty_across_trials": True, "experts.novelty_in_seen_range": True,
-              "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1,
-              "subgoal_selector.forget_contradicted": 5}
+              "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1}
 
 
 def _documented_5_9_settings() -> set[str]:

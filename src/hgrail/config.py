@@ -37,6 +37,7 @@ AUTHORS: dict[str, Any] = {
     "subgoal_selector.tau_max": 0.6,
     "subgoal_selector.feasible_only": False,
     "subgoal_selector.feasible_explore": 0.0,
+    "subgoal_selector.forget_contradicted": 0,
     "competence.credit_exploration": False,
     "state_selector.depth_weight": 0.0,
     "motivation_selector.renew_on_scene_change": False,

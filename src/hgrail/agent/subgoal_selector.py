@@ -81,8 +81,8 @@ class SubGoalSelectorConfig:
     learn_uncounted: bool = False
     """SPEC §5.9 candidate: a failure from a flag state the sub-goal was never reached from (not counted
     by SPEC §5.3) still updates Q, so the selector learns not to spend trials on it there."""
-    forget_contradicted: int = 0
-    """SPEC §5.9 candidate: after this many counted failures in a row of a goal from a flag state it was
+    forget_contradicted: int = 5
+    """SPEC §5.9 (0 in hgrail-authors): after this many counted failures in a row of a goal from a flag state it was
     reached from, its preconditions there are taken to have changed: that start leaves the goal's record
     (SPEC §5.3), and the goal's Q-values in it as a sub-goal, for every top goal, with the transitions
     kept for replay that tried it from there, are forgotten. Values learned before an unseen change of
