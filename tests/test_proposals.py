@@ -226,6 +226,11 @@ DEAD_END_RULES = {"experts.explored_stall_negatives", "experts.other_goal_dead_e
                   "experts.other_goal_negatives"}
 
 
+# Candidates that act later than 40 epochs: one needs a top goal out of reach, the other a goal reached from two
+# starts that differ (with forget_contradicted on, the 100-epoch runs are still the same).
+LATE = {"goal_selector.uncounted_no_gain": 120, "subgoal_selector.feasible_from_common": 200}
+
+
 @pytest.mark.parametrize("key", [k for k in CANDIDATES if k not in DEAD_END_RULES])
 def test_each_candidate_left_off_is_live_when_switched_on(key):
     assert _get(AgentConfig(), key) != CANDIDATES[key]
@@ -238,8 +243,7 @@ def test_each_candidate_left_off_is_live_when_switched_on(key):
             return run_experiment(ExperimentConfig(epochs=40, eval_every=20, eval_epochs=2, agent=agent)).evaluation
         assert tests(on) != tests(AgentConfig())
         return
-    epochs = 120 if key == "goal_selector.uncounted_no_gain" else 40  # needs a top goal out of reach
-    assert _epochs(on, epochs) != _epochs(AgentConfig(), epochs)
+    assert _epochs(on, LATE.get(key, 40)) != _epochs(AgentConfig(), LATE.get(key, 40))
 
 
 def test_an_epoch_that_counts_no_attempt_of_its_goal_shows_no_gain():
