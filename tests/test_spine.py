@@ -79,6 +79,7 @@ def test_a_competence_epoch_calls_the_components_in_paper_order():
         "competence.feasible", "competence.competence", "subgoal.select",  # 3. the sub-goal from here
         "candidates.draw", "world_model.predict", "env.step", "world_model.learn",  # 4. its expert acts
         "competence.update", "subgoal.learn", "competence.improvement", "goal.update",  # the trial's outcome
+        "competence.counts",  # a failure from where it was reached before: forget_contradicted counts it
         "subgoal.replay", "state.add",
         "competence.improvement", "goal.update",  # the epoch's top goal
     ]

@@ -374,9 +374,9 @@ class HGrailAgent:
 
     def _check_contradiction(self, goal: int, start: int, attempt: float) -> None:
         """Count the failures in a row of ``goal`` from a start it was reached from; at
-        ``forget_contradicted`` of them its preconditions are taken to have changed (SPEC §5.9 candidate)."""
+        ``forget_contradicted`` of them its preconditions are taken to have changed (SPEC §5.9)."""
         key = (goal, start)
-        if attempt > 0 or start not in self.competence.reached_from[goal]:
+        if attempt > 0 or not self.competence.counts(goal, start, attempt):
             self._failures_in_a_row.pop(key, None)
             return
         self._failures_in_a_row[key] = self._failures_in_a_row.get(key, 0) + 1
