@@ -243,7 +243,8 @@ def test_each_candidate_left_off_is_live_when_switched_on(key):
             return run_experiment(ExperimentConfig(epochs=40, eval_every=20, eval_epochs=2, agent=agent)).evaluation
         assert tests(on) != tests(AgentConfig())
         return
-    assert _epochs(on, LATE.get(key, 40)) != _epochs(AgentConfig(), LATE.get(key, 40))
+    epochs = LATE.get(key, 40)
+    assert _epochs(on, epochs) != _epochs(AgentConfig(), epochs)
 
 
 def test_an_epoch_that_counts_no_attempt_of_its_goal_shows_no_gain():
