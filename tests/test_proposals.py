@@ -129,6 +129,40 @@ def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
     assert agent._failures_in_a_row == {}
 
 
+def test_a_streak_contradicts_a_record_of_many_successes_sooner_than_one_success():
+    """forget_surprise: the failures in a row must also be unlikely under the record from that start: a
+    Beta(s + 1, f + 1) posterior of the success rate gives n failures 2 / ((n + 1)(n + 2)) after one
+    success, so at 0.01 the start is kept until 13; after ten successes three would do (the count is 5)."""
+    from hgrail.agent.agent import HGrailAgent
+    from hgrail.envs import make_env
+    from hgrail.seeding import make_rngs
+
+    env = make_env("rldm2025-tabletop")
+    config = apply_overrides(AgentConfig(), {"subgoal_selector.forget_surprise": 0.01})
+    agent = HGrailAgent(config, env.observation_space, env.action_space, make_rngs(0))
+    for _ in range(2):
+        agent.competence.add_goal()
+        agent.subgoal_selector.add_goal()
+    agent.competence.reached_from[1].update({0b01, 0b10})
+    agent._record[1, 0b01], agent._record[1, 0b10] = [1, 0], [10, 0]
+    agent._record[0, 0b01] = [1, 1]  # the record holds the streak's failures
+    assert agent._surprise((0, 0b01), 1) == pytest.approx(1 / 3)
+
+    def fail(start, times):
+        for _ in range(times):
+            agent._record[1, start][1] += 1  # as _learn records a counted failure before the check
+            agent._check_contradiction(1, start, 0.0)
+
+    fail(0b10, 4)
+    assert 0b10 in agent.competence.reached_from[1]  # below the count
+    fail(0b10, 1)
+    assert agent.competence.reached_from[1] == {0b01} and (1, 0b10) not in agent._record
+    fail(0b01, 12)
+    assert 0b01 in agent.competence.reached_from[1]  # 2 / (13 * 14) > 0.01
+    fail(0b01, 1)
+    assert agent.competence.reached_from[1] == set()
+
+
 def test_a_component_that_never_varied_has_no_say_until_it_does():
     """unseen_inputs_silent: an object absent from every trace (its slot constant) gets zero weight and
     no gradient; once it varies it starts from zero (U continuous) and learns."""
@@ -195,7 +229,8 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.other_goal_dead_ends": True, "experts.other_goal_unrecovered": True,
               "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True,
               "experts.novelty_across_trials": True, "experts.novelty_in_seen_range": True,
-              "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1}
+              "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1,
+              "subgoal_selector.forget_surprise": 0.01}
 
 
 def _documented_5_9_settings() -> set[str]:

@@ -135,6 +135,7 @@ class HGrailAgent:
         self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
         self._unrecovered: list[tuple[int, int, NDArray]] = []  # other_goal_unrecovered: (goal, start, x)
         self._failures_in_a_row: dict[tuple[int, int], int] = {}  # forget_contradicted: (goal, start) -> n
+        self._record: dict[tuple[int, int], list[int]] = {}  # forget_surprise: (goal, start) -> [s, f]
 
     def candidate_pool(self) -> CandidatePool:
         """A fresh pool of candidate actions for this agent's action space (an evaluation's own)."""
@@ -362,6 +363,8 @@ class HGrailAgent:
             # Never reached from here: no competence and no Q-update (SPEC §5.3, §5.6), unless the Sub-Goal
             # Selector learns such failures too (SPEC §5.9 candidate).
             counted = self.competence.update(goal, start, outcome)
+            if counted and self.config.subgoal_selector.forget_surprise:
+                self._record.setdefault((goal, start), [0, 0])[outcome <= 0] += 1
             if counted or self.config.subgoal_selector.learn_uncounted:
                 self.subgoal_selector.learn(top if top is not None else goal, start, goal, outcome, self.flags,
                                             self._feasible)
@@ -379,11 +382,20 @@ class HGrailAgent:
         if attempt > 0 or not self.competence.counts(goal, start, attempt):
             self._failures_in_a_row.pop(key, None)
             return
-        self._failures_in_a_row[key] = self._failures_in_a_row.get(key, 0) + 1
-        if self._failures_in_a_row[key] >= self.config.subgoal_selector.forget_contradicted:
+        n = self._failures_in_a_row[key] = self._failures_in_a_row.get(key, 0) + 1
+        cfg = self.config.subgoal_selector
+        if n >= cfg.forget_contradicted and (not cfg.forget_surprise or self._surprise(key, n) < cfg.forget_surprise):
             del self._failures_in_a_row[key]
+            self._record.pop(key, None)
             self.competence.retract(goal, start)
             self.subgoal_selector.forget(goal, start)
+
+    def _surprise(self, key: tuple[int, int], n: int) -> float:
+        """The probability of ``n`` failures in a row given the record from that start before them
+        (successes s, failures f; a uniform prior on the success rate, so a Beta(s + 1, f + 1) posterior)."""
+        s, f = self._record[key]
+        f -= n  # the streak's own failures are in the record
+        return math.prod((f + 1 + i) / (s + f + 2 + i) for i in range(n))
 
     def _learn_experts(self, start: int, subgoal: int | None, newly: int, trace: list[NDArray[np.float64]],
                        moves: list[float], stall: NDArray[np.float64] | None, action: NDArray[np.float64]) -> None:

@@ -88,14 +88,21 @@ class SubGoalSelectorConfig:
     kept for replay that tried it from there, are forgotten. Values learned before an unseen change of
     preconditions otherwise live on in states the agent seldom visits, and frozen tests that go there
     try the goal again and again (0: off)."""
+    forget_surprise: float = 0.0
+    """SPEC §5.9 candidate: with ``forget_contradicted``, a start is forgotten only once its failures in a
+    row are also less likely than this under the goal's own record from there: with s successes and f
+    failures before them and a uniform prior on the success rate, n failures have probability
+    prod_{i<n} (f + 1 + i) / (s + f + 2 + i). One lucky success is weak evidence that the goal can be
+    reached from a start, twenty are strong; an expert still learning fails often where nothing changed
+    (0: the count alone)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
         if self.replay < 0 or self.replay_memory < 1 or self.feasible_shaping < 0 or self.feasible_slack < 0 \
-                or self.forget_contradicted < 0:
+                or self.forget_contradicted < 0 or not 0 <= self.forget_surprise < 1:
             raise ValueError("subgoal_selector: replay >= 0, replay_memory >= 1, feasible_shaping >= 0, "
-                             "feasible_slack >= 0 and forget_contradicted >= 0")
+                             "feasible_slack >= 0, forget_contradicted >= 0 and forget_surprise in [0, 1)")
         if not 0 <= self.feasible_explore <= 1:
             raise ValueError("subgoal_selector: feasible_explore in [0, 1]")
         if not 0 < self.tau_min <= self.tau_max or self.tau_fixed <= 0:
