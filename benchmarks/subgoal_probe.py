@@ -34,9 +34,11 @@ def training_trials(run, since: int, until: int) -> list[tuple[int, int | None, 
         return record
 
     HGrailAgent.run_trial = run_trial
-    while run.epoch < until:
-        run.step()
-    HGrailAgent.run_trial = original
+    try:
+        while run.epoch < until:
+            run.step()
+    finally:
+        HGrailAgent.run_trial = original
     return trials
 
 

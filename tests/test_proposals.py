@@ -101,19 +101,26 @@ def test_replay_carries_value_back_along_a_chain():
     assert sel.row(0, 0)[1] == 0.0  # top goal 0 never reached: nothing to learn
 
 
-def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
-    """forget_contradicted: three counted failures in a row of goal 1 from a start it was reached from take
-    that start out of its record and zero its Q-values as a sub-goal there (a success resets the count)."""
+def _agent_with_goals(overrides: dict, n_goals: int):
+    """A tabletop agent with these overrides and ``n_goals`` goals known to competence and the Sub-Goal
+    Selector, nothing learned."""
     from hgrail.agent.agent import HGrailAgent
     from hgrail.envs import make_env
     from hgrail.seeding import make_rngs
 
     env = make_env("rldm2025-tabletop")
-    config = apply_overrides(AgentConfig(), {"subgoal_selector.forget_contradicted": 3})
-    agent = HGrailAgent(config, env.observation_space, env.action_space, make_rngs(0))
-    for _ in range(3):
+    agent = HGrailAgent(apply_overrides(AgentConfig(), overrides), env.observation_space, env.action_space,
+                        make_rngs(0))
+    for _ in range(n_goals):
         agent.competence.add_goal()
         agent.subgoal_selector.add_goal()
+    return agent
+
+
+def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
+    """forget_contradicted: three counted failures in a row of goal 1 from a start it was reached from take
+    that start out of its record and zero its Q-values as a sub-goal there (a success resets the count)."""
+    agent = _agent_with_goals({"subgoal_selector.forget_contradicted": 3}, 3)
     agent.competence.reached_from[1].update({0b001, 0b100})
     agent.subgoal_selector.row(2, 0b001)[:] = [0.2, 0.9, 0.5]
     agent.subgoal_selector.row(0, 0b100)[:] = [0.0, 0.7, 0.0]  # another start: kept
@@ -133,16 +140,7 @@ def test_a_streak_contradicts_a_record_of_many_successes_sooner_than_one_success
     """forget_surprise: the failures in a row must also be unlikely under the record from that start: a
     Beta(s + 1, f + 1) posterior of the success rate gives n failures 2 / ((n + 1)(n + 2)) after one
     success, so at 0.01 the start is kept until 13; after ten successes three would do (the count is 5)."""
-    from hgrail.agent.agent import HGrailAgent
-    from hgrail.envs import make_env
-    from hgrail.seeding import make_rngs
-
-    env = make_env("rldm2025-tabletop")
-    config = apply_overrides(AgentConfig(), {"subgoal_selector.forget_surprise": 0.01})
-    agent = HGrailAgent(config, env.observation_space, env.action_space, make_rngs(0))
-    for _ in range(2):
-        agent.competence.add_goal()
-        agent.subgoal_selector.add_goal()
+    agent = _agent_with_goals({"subgoal_selector.forget_surprise": 0.01}, 2)
     agent.competence.reached_from[1].update({0b01, 0b10})
     agent._record[1, 0b01], agent._record[1, 0b10] = [1, 0], [10, 0]
     agent._record[0, 0b01] = [1, 1]  # the record holds the streak's failures
