@@ -110,11 +110,58 @@ def _agent_with_goals(overrides: dict, n_goals: int):
 
     env = make_env("rldm2025-tabletop")
     agent = HGrailAgent(apply_overrides(AgentConfig(), overrides), env.observation_space, env.action_space,
-                        make_rngs(0))
+                        make_rngs(0), slots=env.unwrapped.perception_slots)
     for _ in range(n_goals):
         agent.competence.add_goal()
         agent.subgoal_selector.add_goal()
     return agent
+
+
+def test_an_untrusted_goal_is_practised_from_the_start_it_was_reached_from():
+    """practice_from_start: goal 3, untrusted, was reached from {0, 1} and from {2}. From no goal its trials
+    head for {2} (one goal away): goal 2, by goal 2's own choice (trying it directly); from {2}, goal 3
+    itself. Once goal 3's expert is trusted, goal 3's Sub-Goal Selector chooses (mostly goal 0)."""
+    from hgrail.agent.experts import UtilityModel
+
+    agent = _agent_with_goals({"subgoal_selector.practice_from_start": True,
+                               "subgoal_selector.feasible_explore": 0.0}, 4)
+    agent.utilities = [UtilityModel(agent.n_obs, agent.config.experts, np.random.default_rng(0)) for _ in range(4)]
+    agent.competence.reached_from[3].update({0b011, 0b100})
+    agent.competence.reached_from[0].add(0)
+    agent.competence.reached_from[2].add(0)
+    agent.subgoal_selector.row(3, 0)[:] = [0.9, 0.0, 0.0, 0.0]
+    agent.subgoal_selector.row(2, 0)[:] = [0.0, 0.0, 0.9, 0.0]
+
+    def choices():
+        return [agent._practice_subgoal(3) for _ in range(20)]
+
+    assert choices().count(2) >= 15
+    agent.flags = 0b100
+    assert set(choices()) == {3}
+    agent.flags, agent.utilities[3].n_traces = 0, agent.config.experts.min_traces
+    assert choices().count(0) >= 15
+
+
+def test_a_mirrored_trace_adds_each_state_before_the_success_reflected_through_it():
+    """mirror_traces: the end effector 3 and 1 moves before the success point has mirror images 3 and 1
+    moves past it, with the same labels; components the trace kept constant (a lit bit) stay. Through the
+    agent: each state before the success gets its image, on an env with object slots only."""
+    from hgrail.agent.experts import mirror_images
+
+    states = np.array([[-3.0, 1.0], [-1.0, 1.0]])
+    assert mirror_images(states, np.array([0.0, 1.0])).tolist() == [[3.0, 1.0], [1.0, 1.0]]
+    agent = _agent_with_goals({"experts.mirror_traces": True}, 0)
+    agent._add_goal(None)  # a goal to credit (its representation is not read here)
+    trace = [np.full(agent.n_obs, float(k)) for k in range(4)]  # the last shows the goal's effect
+    agent._learn_experts(0, 0, 0b1, trace, [1.0, 1.0, 1.0], None, np.zeros(3))
+    u = agent.utilities[0]
+    predicted = agent.world_model.predict(trace[-2], np.zeros((1, 3)))[0]
+    stored = u._x[:u._n]
+    assert len(stored) == 3 + 2 + 3  # three states before the success, the success and its prediction, mirrors
+    assert np.allclose(stored[5:], 2.0 * predicted - stored[:3]) and (u._y[5:8] == u._y[:3]).all()
+    agent.slots = None  # an env without object slots (the plane's distances): no images
+    agent._learn_experts(0, 0, 0b1, trace, [1.0, 1.0, 1.0], None, np.zeros(3))
+    assert u._n == 8 + 5
 
 
 def test_three_failures_in_a_row_from_a_recorded_start_forget_the_goal():
@@ -228,7 +275,8 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.frozen_explore_after_anti_trace": True, "subgoal_selector.feasible_from_common": True,
               "experts.novelty_across_trials": True, "experts.novelty_in_seen_range": True,
               "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1,
-              "subgoal_selector.forget_surprise": 0.01}
+              "subgoal_selector.forget_surprise": 0.01, "subgoal_selector.practice_from_start": True,
+              "experts.mirror_traces": True}
 
 
 def _documented_5_9_settings() -> set[str]:

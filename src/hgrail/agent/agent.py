@@ -24,7 +24,7 @@ from ..seeding import Rngs
 from . import goal_matching
 from .competence import Competence
 from .config import AgentConfig
-from .experts import AUTHORS_TRACE_LENGTH, AntiTrace, UtilityModel
+from .experts import AUTHORS_TRACE_LENGTH, AntiTrace, UtilityModel, mirror_images
 from .exploration import CandidatePool, SeenRange, TrialMemory, brownian
 from .goal_discovery import GoalRepresentation, GoalRepresentationMap, detect
 from .goal_matching import holds, lowest_goal
@@ -100,7 +100,8 @@ class HGrailAgent:
         Makes the utility model of a new goal instead of a learned one (the diagnostic oracle).
     slots
         The env's ``perception_slots`` (one row per object, marking its components), for
-        ``experts.slot_dropout``; None: no object structure is known.
+        ``experts.slot_dropout``; an env that has them perceives object positions relative to the end
+        effector (``experts.mirror_traces``). None: no object structure is known.
     """
 
     def __init__(self, config: AgentConfig, observation_space: gym.spaces.Dict, action_space: gym.spaces.Box,
@@ -180,7 +181,7 @@ class HGrailAgent:
             if record.trials:
                 self._observe(env.reset(options={"partial": True})[0], reset=True)
             # 3. Sub-Goal Selector: which goal to attempt from here; 4. its expert acts.
-            record.trials.append(self.run_trial(env, self._select_subgoal(top), top))
+            record.trials.append(self.run_trial(env, self._practice_subgoal(top), top))
         record.success = holds(self.flags, top)
         if self.learning:
             self.goal_selector.update(top, self.competence.improvement(top), self._counted(top) > counted)
@@ -223,6 +224,18 @@ class HGrailAgent:
         """The outcomes of ``goal`` counted so far (SPEC §5.3), for ``goal_selector.uncounted_no_gain``
         (SPEC §5.9 candidate); 0 while it is off."""
         return self.competence.counted[goal] if self.config.goal_selector.uncounted_no_gain else 0
+
+    def _practice_subgoal(self, top: int) -> int:
+        """The sub-goal of a trial of ``top``'s epoch: with ``practice_from_start`` (SPEC §5.9 candidate) and
+        ``top``'s expert untrusted, toward the start it was reached from that lacks the fewest goals now,
+        then ``top`` itself; otherwise the Sub-Goal Selector's choice."""
+        cfg = self.config.subgoal_selector
+        starts = self.competence.reached_from[top]
+        if not (cfg.practice_from_start and self.learning and starts and cfg.mode != "flat"
+                and not self.utilities[top].trusted):
+            return self._select_subgoal(top)
+        missing = min(((s & ~self.flags).bit_count(), s & ~self.flags) for s in starts)[1]
+        return self._select_subgoal(lowest_goal(missing)) if missing else top
 
     def _select_subgoal(self, top: int) -> int:
         """The Sub-Goal Selector's choice for ``top`` from the current flags (SPEC §5.6); with
@@ -408,11 +421,16 @@ class HGrailAgent:
             before = np.array(trace[-cfg.trace_length - 1:-1])
             path = np.array(moves[len(moves) - len(before):-1]) if cfg.label_by_path else np.ones(len(before) - 1)
             labels = 1.0 - np.append(np.cumsum(path[::-1])[::-1], 0.0) / cfg.trace_length
+            pre, pre_labels = before, labels
             if cfg.label_success_state:
                 before, labels = np.vstack((before, trace[-1])), np.append(labels, 1.0)
             if cfg.label_predicted_success:  # what U_g is asked about when choosing that move
                 predicted = self.world_model.predict(trace[-2], action[None])
                 before, labels = np.vstack((before, predicted)), np.append(labels, 1.0)
+            if cfg.mirror_traces and self.slots is not None:  # SPEC §5.9 candidate: object-relative perceptions
+                centre, pre = (predicted[0], pre) if cfg.label_predicted_success else (pre[-1], pre[:-1])
+                before = np.vstack((before, mirror_images(pre, centre)))
+                labels = np.append(labels, pre_labels[:len(pre)])
             for g in range(len(self.grm)):
                 if holds(newly, g):
                     self.utilities[g].add_trace(before, labels)

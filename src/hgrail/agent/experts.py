@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ExpertConfig", "UtilityModel", "AntiTrace"]
+__all__ = ["ExpertConfig", "UtilityModel", "AntiTrace", "mirror_images"]
 
 Array = NDArray[np.float64]
 
@@ -58,6 +58,16 @@ class ExpertConfig:
     gets label 1. The expert scores candidates by U_g of *predicted* perceptions, which hardly show the
     goal's own effect (the post-success perception does), so without it U_g may peak centimetres from
     where the goal happens."""
+    mirror_traces: bool = False
+    """SPEC §5.9 candidate: the states of a success trace before the success are also stored reflected
+    through the success point (the world model's prediction of the successful move with
+    ``label_predicted_success``, else the last state before it), each image with its state's label. The
+    traces of a goal come from the sides its first approaches took, and an MLP fitted to them keeps
+    rising past the goal, where nothing is labelled: the expert overshoots to the workspace's edge
+    (dev-622's place goal). A move of the end effector shifts every object-relative component alike and
+    a trace holds no flag change, so an image is the perception of the move as far the other way. Only
+    where the env has object slots (``perception_slots``: positions relative to the end effector); the
+    plane perceives distances, whose images are no perception (off: the trace alone)."""
     novelty_memory: int = 200
     """States of the trial kept for novelty search."""
     novelty_neighbours: int = 5
@@ -207,6 +217,18 @@ class AntiTrace:
         self.stalled = self.stalled + 1 if stalled else 0
         self.u_prev = u
         return self.stalled >= self.patience
+
+
+def mirror_images(states: Array, centre: Array) -> Array:
+    """Each state reflected through ``centre``, ``2 c - x`` (``mirror_traces``): the perception of the move
+    that goes as far past the success point as the state lies before it.
+
+    Examples
+    --------
+    >>> mirror_images(np.array([[0.0, 1.0], [1.0, 1.0]]), np.array([2.0, 1.0])).tolist()
+    [[4.0, 1.0], [3.0, 1.0]]
+    """
+    return 2.0 * centre - states
 
 
 def _tanh32_in_place(h: Array) -> Array:

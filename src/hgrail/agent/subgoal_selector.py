@@ -96,6 +96,14 @@ class SubGoalSelectorConfig:
     reached from a start, twenty are strong; an expert still learning fails often where nothing changed
     (0: the count alone)."""
 
+    practice_from_start: bool = False
+    """SPEC §5.9 candidate: while learning, an epoch whose top goal's expert is not yet trusted
+    (``experts.min_traces``) first restores the start it was reached from that lacks the fewest goals
+    now (the missing ones lowest first, each pursued with its own sub-goals, as a discovery epoch returns to
+    its start), then attempts the top goal from there. A goal met late, once, by exploration from a deep
+    start is otherwise allowed by ``feasible_only`` only there, and sub-goals drawn from untrained values
+    seldom lead back to it, so its first traces never come (off: the Sub-Goal Selector alone)."""
+
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
             raise ValueError("subgoal_selector: alpha in (0, 1], gamma in [0, 1), mode modulated|fixed|flat")
