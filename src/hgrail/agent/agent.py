@@ -230,9 +230,8 @@ class HGrailAgent:
         ``top``'s expert untrusted, toward the start it was reached from that lacks the fewest goals now,
         then ``top`` itself; otherwise the Sub-Goal Selector's choice."""
         cfg = self.config.subgoal_selector
-        starts = self.competence.reached_from[top]
-        if not (cfg.practice_from_start and self.learning and starts and cfg.mode != "flat"
-                and not self.utilities[top].trusted):
+        starts = self.competence.reached_from[top] if cfg.practice_from_start and self.learning else ()
+        if not starts or cfg.mode == "flat" or self.utilities[top].trusted:
             return self._select_subgoal(top)
         missing = min(((s & ~self.flags).bit_count(), s & ~self.flags) for s in starts)[1]
         return self._select_subgoal(lowest_goal(missing)) if missing else top
