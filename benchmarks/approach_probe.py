@@ -44,7 +44,7 @@ def main() -> None:
         shown = agent.learning and goal is not None and subgoal == goal and (
             args.holding is None or (held is not None and holds(agent.flags, held)))
         utility = agent.utilities[goal] if shown else None
-        traces, trusted = (utility.n_traces, utility.trusted) if shown else (0, False)
+        traces, trusted = (utility.n_traces, utility.trusted) if utility is not None else (0, False)  # before the trial
         path.clear()
         record = original(agent, env_, subgoal, top, visited)
         if shown:

@@ -233,7 +233,7 @@ class HGrailAgent:
         starts = self.competence.reached_from[top] if cfg.practice_from_start and self.learning else ()
         if not starts or cfg.mode == "flat" or self.utilities[top].trusted:
             return self._select_subgoal(top)
-        missing = min(((s & ~self.flags).bit_count(), s & ~self.flags) for s in starts)[1]
+        missing = min((s & ~self.flags for s in starts), key=lambda m: (m.bit_count(), m))
         return self._select_subgoal(lowest_goal(missing)) if missing else top
 
     def _select_subgoal(self, top: int) -> int:
@@ -427,9 +427,9 @@ class HGrailAgent:
                 predicted = self.world_model.predict(trace[-2], action[None])
                 before, labels = np.vstack((before, predicted)), np.append(labels, 1.0)
             if cfg.mirror_traces and self.slots is not None:  # SPEC §5.9 candidate: object-relative perceptions
-                centre, pre = (predicted[0], pre) if cfg.label_predicted_success else (pre[-1], pre[:-1])
-                before = np.vstack((before, mirror_images(pre, centre)))
-                labels = np.append(labels, pre_labels[:len(pre)])
+                images = mirror_images(pre, predicted[0]) if cfg.label_predicted_success \
+                    else mirror_images(pre[:-1], pre[-1])  # the last state is its own image
+                before, labels = np.vstack((before, images)), np.append(labels, pre_labels[:len(images)])
             for g in range(len(self.grm)):
                 if holds(newly, g):
                     self.utilities[g].add_trace(before, labels)
