@@ -101,6 +101,37 @@ def test_replay_carries_value_back_along_a_chain():
     assert sel.row(0, 0)[1] == 0.0  # top goal 0 never reached: nothing to learn
 
 
+def test_a_state_never_learned_in_borrows_the_values_of_its_largest_learned_subsets():
+    """borrow_subset_values: top goal 3 values goal 2 in {0} and goal 0 in {}. In {0, 1} (nothing learned)
+    the draw follows {0}, the larger subset; in {1}, {}; in {0, 2}, whose subsets value none of the goals
+    available there, it stays uniform; a state with values of its own keeps them; off, {0, 1} is uniform.
+    The bootstrap of a Q-update borrows alike."""
+    def selector(borrow: bool) -> SubGoalSelector:
+        sel = SubGoalSelector(dataclasses.replace(SubGoalSelectorConfig(), borrow_subset_values=borrow))
+        for _ in range(4):
+            sel.add_goal()
+        sel.update(3, 0b001, 2, 1.0, 0b1101)  # from {0}, goal 2 came true with the top goal: Q 0.1
+        for state, goal, value in ((0b000, 0, 0.5), (0b110, 3, 0.2)):  # as replay would leave them
+            sel.row(3, state)[goal] = value
+            sel.learned[3][state] = None
+        return sel
+
+    def draws(sel: SubGoalSelector, state: int) -> set[int]:
+        rng = np.random.default_rng(0)
+        return {sel.select(3, state, 1.0, rng) for _ in range(50)}  # competence 1: tau_min, near greedy
+
+    on, off = selector(True), selector(False)
+    assert list(on.learned[3]) == [0b001, 0b000, 0b110]
+    assert draws(on, 0b011) == {2}
+    assert draws(on, 0b010) == {0}
+    assert draws(on, 0b101) == {1, 3}
+    assert draws(on, 0b110) == {3}
+    assert draws(off, 0b011) == {2, 3}
+    for sel in (on, off):  # {} -goal 1-> {0, 1}, never learned in: its bootstrap borrows {0}'s 0.1 when on
+        sel.update(3, 0b000, 1, 0.0, 0b011)
+    assert on.row(3, 0b000)[1] == pytest.approx(0.1 * 0.6 * 0.1) and off.row(3, 0b000)[1] == 0.0
+
+
 def _agent_with_goals(overrides: dict, n_goals: int):
     """A tabletop agent with these overrides and ``n_goals`` goals known to competence and the Sub-Goal
     Selector, nothing learned."""
@@ -276,7 +307,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.novelty_across_trials": True, "experts.novelty_in_seen_range": True,
               "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1,
               "subgoal_selector.forget_surprise": 0.01, "subgoal_selector.practice_from_start": True,
-              "experts.mirror_traces": True}
+              "experts.mirror_traces": True, "subgoal_selector.borrow_subset_values": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -307,9 +338,11 @@ DEAD_END_RULES = {"experts.explored_stall_negatives", "experts.other_goal_dead_e
                   "experts.other_goal_negatives"}
 
 
-# Candidates that act later than 40 epochs: one needs a top goal out of reach, the other a goal reached from two
-# starts that differ (with forget_contradicted on, the 100-epoch runs are still the same).
-LATE = {"goal_selector.uncounted_no_gain": 120, "subgoal_selector.feasible_from_common": 200}
+# Candidates that act later than 40 epochs: one needs a top goal out of reach, one a goal reached from two
+# starts that differ (with forget_contradicted on, the 100-epoch runs are still the same), one a flag state
+# never learned in with a learned subset (from epoch 64).
+LATE = {"goal_selector.uncounted_no_gain": 120, "subgoal_selector.feasible_from_common": 200,
+        "subgoal_selector.borrow_subset_values": 100}
 
 
 @pytest.mark.parametrize("key", [k for k in CANDIDATES if k not in DEAD_END_RULES])

@@ -103,6 +103,14 @@ class SubGoalSelectorConfig:
     its start), then attempts the top goal from there. A goal met late, once, by exploration from a deep
     start is otherwise allowed by ``feasible_only`` only there, and sub-goals drawn from untrained values
     seldom lead back to it, so its first traces never come (off: the Sub-Goal Selector alone)."""
+    borrow_subset_values: bool = False
+    """SPEC §5.9 candidate: where a top goal's values of the goals available in a flag state are all 0
+    (a state it never learned in), the draw and the bootstrap of the Q-update use the values learned in
+    the largest flag states that are subsets of it (the elementwise max over them), since buttons latch
+    and most lit ones are irrelevant to a chain. Tabular values do not generalise across flag states:
+    with eight free buttons, a test of a goal at the end of a chain soon reaches states whose values are
+    all 0, draws uniformly and presses buttons until its trials run out (dev-622, G10 at epoch 950 of
+    2000: 3 of 30 tests; off: each state's own values, SPEC §5.6)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
@@ -147,6 +155,8 @@ class SubGoalSelector:
     q: dict[tuple[int, int], NDArray[np.float64]] = field(default_factory=dict)
     memory: list[tuple[int, int, int, float, int]] = field(default_factory=list)
     """Recent counted transitions ``(top, state, subgoal, attempt, next_state)`` for replay."""
+    learned: dict[int, dict[int, None]] = field(default_factory=dict)
+    """Per top goal, the flag states where a value was raised above 0 (in order), for ``borrow_subset_values``."""
 
     def add_goal(self) -> None:
         """Every table grows by one action, valued 0."""
@@ -171,8 +181,23 @@ class SubGoalSelector:
         actions = available(state, self.n_goals)
         if allowed is not None:
             actions = [k for k in actions if holds(allowed, k)] or actions
-        values = self.row(top, state)[actions]
-        return actions[sample_softmax(values, self.tau(competence), rng)]
+        return actions[sample_softmax(self.values(top, state, actions), self.tau(competence), rng)]
+
+    def values(self, top: int, state: int, actions: list[int]) -> NDArray[np.float64]:
+        """``top``'s values of ``actions`` in ``state``; with ``borrow_subset_values``, where they are all 0,
+        those of the largest learned proper subsets of ``state`` that value any of them (their elementwise max)."""
+        own = self.row(top, state)[actions]
+        if not self.config.borrow_subset_values or own.any():
+            return own
+        best, size = own, -1
+        for s in self.learned.get(top, ()):
+            n = s.bit_count()
+            if s & ~state or s == state or n < size:
+                continue
+            values = self.row(top, s)[actions]
+            if values.any():
+                best, size = (np.maximum(best, values) if n == size else values), n
+        return best
 
     def tau(self, competence: float) -> float:
         """Selection temperature for a top goal of competence ``competence``."""
@@ -190,9 +215,11 @@ class SubGoalSelector:
             after = 0.0 if done else phi * holds(feasible(next_state), top)  # a reached top goal ends the chain
             reward += self.config.gamma * after - phi * holds(feasible(state), top)
         nxt = available(next_state, self.n_goals)
-        next_max = 0.0 if done or not nxt else float(self.row(top, next_state)[nxt].max())
+        next_max = 0.0 if done or not nxt else float(self.values(top, next_state, nxt).max())
         row = self.row(top, state)
         row[subgoal] = q_update(row[subgoal], reward, next_max, self.config.alpha, self.config.gamma)
+        if row[subgoal] > 0:
+            self.learned.setdefault(top, {})[state] = None
 
     def learners(self, top: int, state: int) -> list[int]:
         """The top goals that learn from a trial of ``top``'s epoch started in ``state``: with
