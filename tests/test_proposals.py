@@ -113,7 +113,7 @@ def test_a_state_never_learned_in_borrows_the_values_of_its_largest_learned_subs
         sel.update(3, 0b001, 2, 1.0, 0b1101)  # from {0}, goal 2 came true with the top goal: Q 0.1
         for state, goal, value in ((0b000, 0, 0.5), (0b110, 3, 0.2)):  # as replay would leave them
             sel.row(3, state)[goal] = value
-            sel.learned[3][state] = None
+            sel.learned.setdefault(3, {})[state] = None
         return sel
 
     def draws(sel: SubGoalSelector, state: int) -> set[int]:

@@ -156,7 +156,7 @@ class SubGoalSelector:
     memory: list[tuple[int, int, int, float, int]] = field(default_factory=list)
     """Recent counted transitions ``(top, state, subgoal, attempt, next_state)`` for replay."""
     learned: dict[int, dict[int, None]] = field(default_factory=dict)
-    """Per top goal, the flag states where a value was raised above 0 (in order), for ``borrow_subset_values``."""
+    """Per top goal, the flag states where a value was raised above 0 (in order), kept for ``borrow_subset_values``."""
 
     def add_goal(self) -> None:
         """Every table grows by one action, valued 0."""
@@ -218,7 +218,7 @@ class SubGoalSelector:
         next_max = 0.0 if done or not nxt else float(self.values(top, next_state, nxt).max())
         row = self.row(top, state)
         row[subgoal] = q_update(row[subgoal], reward, next_max, self.config.alpha, self.config.gamma)
-        if row[subgoal] > 0:
+        if self.config.borrow_subset_values and row[subgoal] > 0:
             self.learned.setdefault(top, {})[state] = None
 
     def learners(self, top: int, state: int) -> list[int]:
