@@ -77,6 +77,8 @@ def test_unknown_key(key, name):
     ("epochs", "abc"),
     ("epochs", "1.5"),
     ("agent.goal_selector.beta", "fast"),
+    ("agent.experts.learning_rate", "nan"),
+    ("agent.goal_selector.tau", "inf"),
 ])
 def test_wrong_type(key, value):
     with pytest.raises(ConfigError, match=key.split(".")[-1]):

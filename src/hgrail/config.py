@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import types
 import typing
 from dataclasses import dataclass, field
@@ -102,18 +103,24 @@ class ExperimentConfig:
 def _convert(value: Any, kind: Any, key: str) -> Any:
     if isinstance(kind, str):  # postponed annotations
         kind = {"int": int, "float": float, "bool": bool, "str": str}.get(kind, kind)
-    if not isinstance(value, str):
+    if isinstance(value, str) and kind in (int, float, str, bool):
+        value = _parse(value, kind, key)
+    if isinstance(value, float) and not math.isfinite(value):  # nan would pass every "> 0" check
+        raise ConfigError(f"--set {key}={value}: expected a finite number")
+    if not isinstance(value, str) or kind is str:
         return value
+    raise ConfigError(f"--set {key}: is a group of settings, not a value; set one of its fields")
+
+
+def _parse(value: str, kind: type, key: str) -> Any:
     try:
         if kind is bool:
             if value.lower() not in ("true", "false", "1", "0", "yes", "no"):
                 raise ValueError
             return value.lower() in ("true", "1", "yes")
-        if kind in (int, float, str):
-            return kind(value)
+        return kind(value)
     except ValueError:
         raise ConfigError(f"--set {key}={value}: expected a {kind.__name__} value") from None
-    raise ConfigError(f"--set {key}: is a group of settings, not a value; set one of its fields")
 
 
 def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
