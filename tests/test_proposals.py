@@ -132,6 +132,24 @@ def test_a_state_never_learned_in_borrows_the_values_of_its_largest_learned_subs
     assert on.row(3, 0b000)[1] == pytest.approx(0.1 * 0.6 * 0.1) and off.row(3, 0b000)[1] == 0.0
 
 
+def test_relative_values_draw_the_next_step_of_a_deep_chain_as_sharply_as_a_shallow_one():
+    """relative_values: values 0.6^4 (the next step of a chain five goals deep), 0.6^5 (a detour through a
+    free button) and 0 are drawn, at the temperature of a goal not yet learned (tau_max 0.2), as values
+    1, 0.6 and 0 would be; off, the three are drawn within a factor of two of each other."""
+    def shares(relative: bool) -> np.ndarray:
+        sel = SubGoalSelector(dataclasses.replace(SubGoalSelectorConfig(), relative_values=relative))
+        for _ in range(3):
+            sel.add_goal()
+        sel.row(2, 0)[:] = 0.6 ** 4, 0.6 ** 5, 0.0
+        rng = np.random.default_rng(0)
+        return np.bincount([sel.select(2, 0, 0.0, rng) for _ in range(4000)], minlength=3) / 4000
+
+    on, off = shares(True), shares(False)
+    expected = np.exp(np.array([1.0, 0.6, 0.0]) / 0.2)
+    assert on == pytest.approx(expected / expected.sum(), abs=0.03)  # 0.88, 0.12, 0.01
+    assert off == pytest.approx([0.44, 0.34, 0.23], abs=0.03)  # the softmax of the values as they are
+
+
 def _agent_with_goals(overrides: dict, n_goals: int):
     """A tabletop agent with these overrides and ``n_goals`` goals known to competence and the Sub-Goal
     Selector, nothing learned."""
@@ -307,7 +325,8 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "experts.novelty_across_trials": True, "experts.novelty_in_seen_range": True,
               "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1,
               "subgoal_selector.forget_surprise": 0.01, "subgoal_selector.practice_from_start": True,
-              "experts.mirror_traces": True, "subgoal_selector.borrow_subset_values": True}
+              "experts.mirror_traces": True, "subgoal_selector.borrow_subset_values": True,
+              "subgoal_selector.relative_values": True}
 
 
 def _documented_5_9_settings() -> set[str]:

@@ -111,6 +111,13 @@ class SubGoalSelectorConfig:
     with eight free buttons, a test of a goal at the end of a chain soon reaches states whose values are
     all 0, draws uniformly and presses buttons until its trials run out (dev-622, G10 at epoch 950 of
     2000: 3 of 30 tests; off: each state's own values, SPEC §5.6)."""
+    relative_values: bool = False
+    """SPEC §5.9 candidate: the draw's softmax reads a flag state's values divided by their maximum
+    (where it is above 0), so the temperature weighs how much worse than the best each sub-goal is. With
+    gamma = 0.6 a goal k sub-goals from the end of a learned chain is valued about 0.6^k, and at the
+    temperature of a goal still being learned (tau near tau_max) the next step of a five-deep chain
+    (0.6^4 = 0.13) is drawn little more often than a button the chain does not need (SPEC §5.6: the
+    values as they are)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
@@ -181,7 +188,10 @@ class SubGoalSelector:
         actions = available(state, self.n_goals)
         if allowed is not None:
             actions = [k for k in actions if holds(allowed, k)] or actions
-        return actions[sample_softmax(self.values(top, state, actions), self.tau(competence), rng)]
+        values = self.values(top, state, actions)
+        if self.config.relative_values and (best := values.max()) > 0:
+            values = values / best
+        return actions[sample_softmax(values, self.tau(competence), rng)]
 
     def values(self, top: int, state: int, actions: list[int]) -> NDArray[np.float64]:
         """``top``'s values of ``actions`` in ``state``; with ``borrow_subset_values``, where they are all 0,
