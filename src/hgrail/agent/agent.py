@@ -31,7 +31,7 @@ from .goal_matching import holds, lowest_goal
 from .goal_selector import GoalSelector
 from .motivation_selector import COMPETENCE, DISCOVERY, MotivationSelector
 from .state_selector import StateSelector
-from .subgoal_selector import SubGoalSelector
+from .subgoal_selector import SubGoalSelector, available
 from .world_model import WorldModel
 
 __all__ = ["HGrailAgent", "EpochRecord", "TrialRecord", "Discovery"]
@@ -133,6 +133,7 @@ class HGrailAgent:
         self.epoch = 0
         self.flags = 0
         self._discoveries: list[Discovery] = []
+        self._failed_here: dict[int, int] = {}  # this epoch: flags -> the sub-goals that failed from them
         self._scene: NDArray | None = None  # the camera frame at the last full reset while learning
         self._unrecovered: list[tuple[int, int, NDArray]] = []  # other_goal_unrecovered: (goal, start, x)
         self._failures_in_a_row: dict[tuple[int, int], int] = {}  # forget_contradicted: (goal, start) -> n
@@ -158,7 +159,7 @@ class HGrailAgent:
     def run_epoch(self, env: gym.Env, epoch: int, top: int | None = None) -> EpochRecord:
         """One epoch; ``top`` forces the top goal (evaluation), otherwise the selectors choose."""
         cfg, rngs = self.config, self.rngs
-        self.epoch, self._discoveries = epoch, []
+        self.epoch, self._discoveries, self._failed_here = epoch, [], {}
         self._observe(env.reset()[0], reset=True)
         if self.learning and (cfg.motivation_selector.renew_on_scene_change or cfg.experts.recent_share):
             self._look_at_scene()
@@ -244,6 +245,10 @@ class HGrailAgent:
         if cfg.feasible_only and not (cfg.feasible_explore and self.rngs.subgoal.random() < cfg.feasible_explore):
             allowed = self._feasible(self.flags)
             allowed |= 1 << top if cfg.feasible_keeps_top else 0
+        if cfg.skip_failed_in_epoch and (failed := self._failed_here.get(self.flags, 0)):
+            narrowed = (-1 if allowed is None else allowed) & ~failed  # -1: every goal
+            if any(holds(narrowed, k) for k in available(self.flags, self.subgoal_selector.n_goals)):
+                allowed = narrowed
         return self.subgoal_selector.select(top, self.flags, self.competence.competence(top), self.rngs.subgoal,
                                             allowed)
 
@@ -300,7 +305,13 @@ class HGrailAgent:
             dead_end = self._judged_now(subgoal, start, stall, self._dead_end(subgoal, start, stall, reached,
                                                                               in_control, trace))
             self._learn(start, subgoal, top, attempt, trace, moves, dead_end, action)
-        return TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1)
+        return self._noted(TrialRecord(subgoal, start, self.flags, attempt, len(trace) - 1))
+
+    def _noted(self, trial: TrialRecord) -> TrialRecord:
+        """``trial``, kept for ``skip_failed_in_epoch`` (SPEC §5.9 candidate) if it left the flags as they were."""
+        if trial.subgoal is not None and trial.end == trial.start:
+            self._failed_here[trial.start] = self._failed_here.get(trial.start, 0) | 1 << trial.subgoal
+        return trial
 
     def _feasible(self, flags: int) -> int:
         """The goals reached before from a flag state whose true goals hold in ``flags`` (SPEC §5.9)."""

@@ -118,6 +118,13 @@ class SubGoalSelectorConfig:
     temperature of a goal still being learned (tau near tau_max) the next step of a five-deep chain
     (0.6^4 = 0.13) is drawn little more often than a button the chain does not need (SPEC §5.6: the
     values as they are)."""
+    skip_failed_in_epoch: bool = False
+    """SPEC §5.9 candidate: within an epoch, a sub-goal whose trial left the flags as they were is not
+    drawn again from those flags (unless nothing else is available). A failure changes nothing the draw
+    reads: the flags are the same, and in a frozen test the values too, so a test can spend its eight
+    trials on one sub-goal its expert cannot reach from there (dev-622, seed 11, with
+    ``relative_values``: 70 anti-traces of one button from one flag state in 30 tests; off: each draw
+    alone)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
