@@ -166,6 +166,32 @@ def _agent_with_goals(overrides: dict, n_goals: int):
     return agent
 
 
+def test_a_subgoal_that_failed_from_these_flags_is_not_drawn_again_from_them_in_the_epoch():
+    """skip_failed_in_epoch: from {0}, goals 1 and 2 failed (the flags stayed); goal 3 is then the only
+    draw from {0}, not from {} or {1}; once goal 3 fails too, the draw falls back to every goal; a new
+    epoch forgets them. Off, all three are drawn."""
+    from hgrail.agent.agent import TrialRecord
+
+    def draws(agent, flags: int) -> set[int]:
+        agent.flags = flags
+        return {agent._select_subgoal(3) for _ in range(60)}
+
+    overrides = {"subgoal_selector.feasible_only": False, "subgoal_selector.skip_failed_in_epoch": True}
+    agent = _agent_with_goals(overrides, 4)
+    for goal in (1, 2):
+        agent._noted(TrialRecord(goal, 0b001, 0b001, 0.0, 70))
+    agent._noted(TrialRecord(3, 0b000, 0b010, 0.0, 70))  # the flags changed: not a failure from {}
+    assert draws(agent, 0b001) == {3}
+    assert draws(agent, 0b000) == {0, 1, 2, 3} and draws(agent, 0b010) == {0, 2, 3}
+    agent._noted(TrialRecord(3, 0b001, 0b001, 0.0, 70))
+    assert draws(agent, 0b001) == {1, 2, 3}
+    agent._failed_here = {}  # as run_epoch starts an epoch
+    assert draws(agent, 0b001) == {1, 2, 3}
+    off = _agent_with_goals({"subgoal_selector.feasible_only": False}, 4)
+    off._noted(TrialRecord(1, 0b001, 0b001, 0.0, 70))
+    assert draws(off, 0b001) == {1, 2, 3}
+
+
 def test_an_untrusted_goal_is_practised_from_the_start_it_was_reached_from():
     """practice_from_start: goal 3, untrusted, was reached from {0, 1} and from {2}. From no goal its trials
     head for {2} (one goal away): goal 2, by goal 2's own choice (trying it directly); from {2}, goal 3
@@ -326,7 +352,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1,
               "subgoal_selector.forget_surprise": 0.01, "subgoal_selector.practice_from_start": True,
               "experts.mirror_traces": True, "subgoal_selector.borrow_subset_values": True,
-              "subgoal_selector.relative_values": True}
+              "subgoal_selector.relative_values": True, "subgoal_selector.skip_failed_in_epoch": True}
 
 
 def _documented_5_9_settings() -> set[str]:
