@@ -309,7 +309,7 @@ class HGrailAgent:
 
     def _noted(self, trial: TrialRecord) -> TrialRecord:
         """``trial``, kept for ``skip_failed_in_epoch`` (SPEC §5.9 candidate) if it left the flags as they were."""
-        if trial.subgoal is not None and trial.end == trial.start:
+        if self.config.subgoal_selector.skip_failed_in_epoch and trial.subgoal is not None and trial.end == trial.start:
             self._failed_here[trial.start] = self._failed_here.get(trial.start, 0) | 1 << trial.subgoal
         return trial
 
