@@ -125,6 +125,13 @@ class SubGoalSelectorConfig:
     trials on one sub-goal its expert cannot reach from there (dev-622, seed 11, with
     ``relative_values``: 70 anti-traces of one button from one flag state in 30 tests; off: each draw
     alone)."""
+    failure_ends_chain: bool = False
+    """SPEC §5.9 candidate: a trial that left the flags as they were is learned as the end of its chain
+    (target 0, no bootstrap), so Q of a sub-goal estimates one attempt's worth, not that of retrying it.
+    With the bootstrap a failure's target is gamma times the state's best value, often the failing
+    sub-goal's own: success rate p gives Q = p / (1 - gamma (1 - p)), 0.45 at p = 1/4, above a reliable
+    chain two sub-goals longer, and a frozen test retries it (dev-620, seed 17, with ``relative_values``:
+    G7 tried 81 times from G1..G5 in 30 tests, 4 training trials there; off: SPEC §5.6)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
@@ -232,7 +239,8 @@ class SubGoalSelector:
             after = 0.0 if done else phi * holds(feasible(next_state), top)  # a reached top goal ends the chain
             reward += self.config.gamma * after - phi * holds(feasible(state), top)
         nxt = available(next_state, self.n_goals)
-        next_max = 0.0 if done or not nxt else float(self.values(top, next_state, nxt).max())
+        ends = done or not nxt or (self.config.failure_ends_chain and next_state == state)
+        next_max = 0.0 if ends else float(self.values(top, next_state, nxt).max())
         row = self.row(top, state)
         row[subgoal] = q_update(row[subgoal], reward, next_max, self.config.alpha, self.config.gamma)
         if self.config.borrow_subset_values and row[subgoal] > 0:
