@@ -150,6 +150,23 @@ def test_relative_values_draw_the_next_step_of_a_deep_chain_as_sharply_as_a_shal
     assert off == pytest.approx([0.44, 0.34, 0.23], abs=0.03)  # the softmax of the values as they are
 
 
+def test_failure_ends_chain_values_a_sub_goal_at_one_attempt_not_at_retrying_it():
+    """failure_ends_chain: goal 1, tried from {} and reached once in four trials (three left the flags as
+    they were), converges under replay to its success rate 1/4; off, each failure bootstraps from the
+    state's best value, its own, and Q settles at p / (1 - gamma (1 - p)) = 0.45 (SPEC §5.6)."""
+    def settled(ends: bool) -> float:
+        sel = SubGoalSelector(dataclasses.replace(SubGoalSelectorConfig(), failure_ends_chain=ends))
+        for _ in range(2):
+            sel.add_goal()
+        for _ in range(2000):
+            for reached in (True, False, False, False):
+                sel.update(1, 0b00, 1, float(reached), 0b10 if reached else 0b00)
+        return sel.row(1, 0b00)[1]
+
+    assert settled(True) == pytest.approx(0.25, abs=0.04)
+    assert settled(False) == pytest.approx(0.25 / (1 - 0.6 * 0.75), abs=0.04)
+
+
 def _agent_with_goals(overrides: dict, n_goals: int):
     """A tabletop agent with these overrides and ``n_goals`` goals known to competence and the Sub-Goal
     Selector, nothing learned."""
@@ -176,7 +193,8 @@ def test_a_subgoal_that_failed_from_these_flags_is_not_drawn_again_from_them_in_
         agent.flags = flags
         return {agent._select_subgoal(3) for _ in range(60)}
 
-    overrides = {"subgoal_selector.feasible_only": False, "subgoal_selector.skip_failed_in_epoch": True}
+    overrides = {"subgoal_selector.feasible_only": False, "subgoal_selector.skip_failed_in_epoch": True,
+              "subgoal_selector.failure_ends_chain": True}
     agent = _agent_with_goals(overrides, 4)
     for goal in (1, 2):
         agent._noted(TrialRecord(goal, 0b001, 0b001, 0.0, 70))
@@ -352,7 +370,8 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "subgoal_selector.feasible_shaping": 0.5, "subgoal_selector.feasible_slack": 1,
               "subgoal_selector.forget_surprise": 0.01, "subgoal_selector.practice_from_start": True,
               "experts.mirror_traces": True, "subgoal_selector.borrow_subset_values": True,
-              "subgoal_selector.relative_values": True, "subgoal_selector.skip_failed_in_epoch": True}
+              "subgoal_selector.relative_values": True, "subgoal_selector.skip_failed_in_epoch": True,
+              "subgoal_selector.failure_ends_chain": True}
 
 
 def _documented_5_9_settings() -> set[str]:
@@ -385,9 +404,10 @@ DEAD_END_RULES = {"experts.explored_stall_negatives", "experts.other_goal_dead_e
 
 # Candidates that act later than 40 epochs: one needs a top goal out of reach, one a goal reached from two
 # starts that differ (with forget_contradicted on, the 100-epoch runs are still the same), one a flag state
-# never learned in with a learned subset (from epoch 64).
+# never learned in with a learned subset (from epoch 64), one a value that changes a draw (from epoch 127: early
+# on the feasible goals decide most draws).
 LATE = {"goal_selector.uncounted_no_gain": 120, "subgoal_selector.feasible_from_common": 200,
-        "subgoal_selector.borrow_subset_values": 100}
+        "subgoal_selector.borrow_subset_values": 100, "subgoal_selector.failure_ends_chain": 140}
 
 
 @pytest.mark.parametrize("key", [k for k in CANDIDATES if k not in DEAD_END_RULES])
