@@ -126,9 +126,9 @@ class SubGoalSelectorConfig:
     ``relative_values``: 70 anti-traces of one button from one flag state in 30 tests; off: each draw
     alone)."""
     failure_ends_chain: bool = False
-    """SPEC §5.9 candidate: a trial that left the flags as they were is learned as the end of its chain
-    (target 0, no bootstrap), so Q of a sub-goal estimates one attempt's worth, not that of retrying it.
-    With the bootstrap a failure's target is gamma times the state's best value, often the failing
+    """SPEC §5.9 candidate (measured, not adopted): a trial that left the flags as they were is learned as
+    the end of its chain (target 0, no bootstrap), so Q of a sub-goal estimates one attempt's worth, not
+    that of retrying it. With the bootstrap a failure's target is gamma times the state's best value, often the failing
     sub-goal's own: success rate p gives Q = p / (1 - gamma (1 - p)), 0.45 at p = 1/4, above a reliable
     chain two sub-goals longer, and a frozen test retries it (dev-620, seed 17, with ``relative_values``:
     G7 tried 81 times from G1..G5 in 30 tests, 4 training trials there; off: SPEC §5.6)."""
