@@ -193,8 +193,7 @@ def test_a_subgoal_that_failed_from_these_flags_is_not_drawn_again_from_them_in_
         agent.flags = flags
         return {agent._select_subgoal(3) for _ in range(60)}
 
-    overrides = {"subgoal_selector.feasible_only": False, "subgoal_selector.skip_failed_in_epoch": True,
-              "subgoal_selector.failure_ends_chain": True}
+    overrides = {"subgoal_selector.feasible_only": False, "subgoal_selector.skip_failed_in_epoch": True}
     agent = _agent_with_goals(overrides, 4)
     for goal in (1, 2):
         agent._noted(TrialRecord(goal, 0b001, 0b001, 0.0, 70))

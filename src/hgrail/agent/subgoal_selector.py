@@ -128,10 +128,11 @@ class SubGoalSelectorConfig:
     failure_ends_chain: bool = False
     """SPEC §5.9 candidate (measured, not adopted): a trial that left the flags as they were is learned as
     the end of its chain (target 0, no bootstrap), so Q of a sub-goal estimates one attempt's worth, not
-    that of retrying it. With the bootstrap a failure's target is gamma times the state's best value, often the failing
-    sub-goal's own: success rate p gives Q = p / (1 - gamma (1 - p)), 0.45 at p = 1/4, above a reliable
-    chain two sub-goals longer, and a frozen test retries it (dev-620, seed 17, with ``relative_values``:
-    G7 tried 81 times from G1..G5 in 30 tests, 4 training trials there; off: SPEC §5.6)."""
+    that of retrying it. With the bootstrap a failure's target is gamma times the state's best value,
+    often the failing sub-goal's own: success rate p gives Q = p / (1 - gamma (1 - p)), 0.45 at p = 1/4,
+    above a reliable chain two sub-goals longer, and a frozen test retries it (dev-620, seed 17, with
+    ``relative_values``: G7 tried 81 times from G1..G5 in 30 tests, 4 training trials there; off: SPEC
+    §5.6)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma < 1 or self.mode not in get_args(SubGoalMode):
