@@ -86,6 +86,17 @@ def test_path_labels_count_full_speed_moves():
     np.testing.assert_allclose(u._y[:length], 1.0 - 0.5 * np.arange(length)[::-1] / length)
 
 
+def test_last_move_labels_count_the_move_that_made_the_goal_happen():
+    """label_last_move: the last state before the success is one move from it, not at it."""
+    agent, _ = _agent(**{"experts.label_by_path": True, "experts.label_last_move": True})
+    trace = [np.full(agent.n_obs, float(k)) for k in range(20)]
+    agent.flags = 0b1
+    agent._learn(0, 0, 0, 1.0, trace, [0.5] * 19, stall=None, action=np.zeros(3))
+    u, length = agent.utilities[0], agent.config.experts.trace_length
+    np.testing.assert_array_equal(u._x[:length, 0], np.arange(20 - 1 - length, 19))  # the same states
+    np.testing.assert_allclose(u._y[:length], 1.0 - 0.5 * np.arange(1, length + 1)[::-1] / length)
+
+
 def test_the_predicted_outcome_of_the_successful_move_joins_the_trace_at_1():
     """label_predicted_success: U_g also learns the perception the world model predicted for the last move
     (what the expert scores), not only the perception reached, which shows the goal's own effect."""

@@ -370,7 +370,7 @@ CANDIDATES = {"experts.lookahead": True, "experts.unseen_inputs_silent": True,
               "subgoal_selector.forget_surprise": 0.01, "subgoal_selector.practice_from_start": True,
               "experts.mirror_traces": True, "subgoal_selector.borrow_subset_values": True,
               "subgoal_selector.relative_values": True, "subgoal_selector.skip_failed_in_epoch": True,
-              "subgoal_selector.failure_ends_chain": True}
+              "subgoal_selector.failure_ends_chain": True, "experts.label_last_move": True}
 
 
 def _documented_5_9_settings() -> set[str]:

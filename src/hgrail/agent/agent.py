@@ -426,11 +426,13 @@ class HGrailAgent:
         cfg = self.config.experts
         if newly:
             # The states *before* the success (the last one already shows the goal's effect), labelled
-            # 1 - k / trace_length, k steps (SPEC §5.9: full-speed moves) before the last of them;
-            # SPEC §5.9 adds the post-success state at 1.
+            # 1 - k / trace_length, k steps (SPEC §5.9: full-speed moves) before the last of them
+            # (``label_last_move``: before the success); SPEC §5.9 adds the post-success state at 1.
             before = np.array(trace[-cfg.trace_length - 1:-1])
-            path = np.array(moves[len(moves) - len(before):-1]) if cfg.label_by_path else np.ones(len(before) - 1)
-            labels = 1.0 - np.append(np.cumsum(path[::-1])[::-1], 0.0) / cfg.trace_length
+            path = np.array(moves[len(moves) - len(before):]) if cfg.label_by_path else np.ones(len(before))
+            if not cfg.label_last_move:
+                path[-1] = 0.0  # the move that made the goal happen: not counted
+            labels = 1.0 - np.cumsum(path[::-1])[::-1] / cfg.trace_length
             pre, pre_labels = before, labels
             if cfg.label_success_state:
                 before, labels = np.vstack((before, trace[-1])), np.append(labels, 1.0)
