@@ -11,6 +11,13 @@ part of the agent. This is how the hovering and the dips of U_g in docs/results/
     python benchmarks/expert_probe.py --seed 14 --epoch 150 --goal G3 --object blue --map
     python benchmarks/expert_probe.py --scenario docs/results/dev/dev-101.toml --seed 10 --epoch 300 \\
         --goal G1 --object button_1 --set agent.experts.lookahead=true
+
+With ``--peaks``, U_g over the object against its maximum nearby, for each kind of the perceptions it
+labelled 1 (which buttons were lit, what was present): how U_g of the unlit button_6 came to peak on a
+ring outside its press radius (docs/results/dev/README.md, the twenty-ninth):
+
+    python benchmarks/expert_probe.py --scenario docs/results/dev/dev-100.toml --seed 17 --epoch 950 \\
+        --goal G6 --object button_6 --peaks --tests 0
 """
 
 from __future__ import annotations
@@ -102,6 +109,28 @@ def print_map(run: Run, goal: int, name: str, height: float = 0.005, half: float
     print(f"peak U_g {best[0]:.2f} at {100 * np.hypot(best[1], best[2]):.1f} cm from the object's centre")
 
 
+def print_peaks(run: Run, goal: int, name: str, half: float = 0.1) -> None:
+    """U_g over the object ``name`` against its maximum on a 1 cm grid within ``half`` of it (at 5 mm
+    height), with the rest of the perception (presence, lit and gripper bits) as in each of the most
+    frequent kinds of the expert's perceptions labelled above 0.95 (rounded to 0 / 1: the predicted-success
+    perceptions hold the world model's near-binary predictions of them)."""
+    env, utility = run.env.unwrapped, run.agent.utilities[goal]
+    j, n = object_index(env, name), len(env.contract.names)
+    size = min(utility._n, utility.config.buffer_size)
+    tails, counts = np.unique(utility._x[:size][utility._y[:size] > 0.95, 3 * n:].round(), axis=0,
+                              return_counts=True)
+    centre, offsets = env._obj_pos[j, :2], np.arange(-half, half + 1e-9, 0.01)
+    grid = np.array([[centre[0] + dx, centre[1] + dy, 0.005] for dy in offsets for dx in offsets])
+    over = np.flatnonzero(np.all(np.abs(grid[:, :2] - centre) < 1e-9, axis=1))[0]
+    print(f"U_g over {env.contract.names[j]} and its maximum within {100 * half:.0f} cm, by the rest of the "
+          f"perception (presence, lit and gripper bits) of its perceptions labelled > 0.95:")
+    for k in np.argsort(-counts, kind="stable")[:8]:
+        u = utility(env.contract.perceptions(env._obj_pos, grid, env._scale, tails[k]))
+        best = int(u.argmax())
+        print(f"  {''.join(str(int(b)) for b in tails[k])} ({counts[k]:3d}): over it {u[over]:.3f}, "
+              f"maximum {u[best]:.3f} at {100 * np.linalg.norm(grid[best, :2] - centre):.1f} cm")
+
+
 def probe_parser(description: str, goal_help: str | None) -> argparse.ArgumentParser:
     """The options every probe takes: which run, trained up to which epoch, and which goal (none with
     ``goal_help=None``)."""
@@ -140,13 +169,17 @@ def main() -> None:
     parser.add_argument("--tests", type=int, default=2, help="frozen test epochs to print")
     parser.add_argument("--map", action="store_true",
                         help="with --object: U_g around the object when the goal's expert first starts a trial")
+    parser.add_argument("--peaks", action="store_true",
+                        help="with --object: U_g over the object against its maximum nearby, by lit pattern")
     args = parser.parse_args()
-    if args.map and not args.object:
-        parser.error("--map needs --object (the object to map U_g around), e.g. --object blue")
+    if (args.map or args.peaks) and not args.object:
+        parser.error("--map and --peaks need --object (the object to map U_g around), e.g. --object blue")
     run, goal = trained_run(args)
     names = run.result.goal_map
     if args.object:
         print_buffer(run, goal, args.object)
+    if args.peaks:
+        print_peaks(run, goal, args.object)
     print_steps(run, names, (goal, args.object) if args.map else None)
     with run.agent.frozen(run.eval_rngs, run.eval_candidates):
         for _ in range(args.tests):
