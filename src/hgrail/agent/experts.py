@@ -54,13 +54,14 @@ class ExpertConfig:
     label_success_state: bool = True
     """SPEC §5.9 (off in hgrail-authors): the post-success perception also gets label 1."""
     label_last_move: bool = False
-    """SPEC §5.9 candidate: k in the label 1 - k / trace_length also counts the move that made the goal
-    happen, so the last state before the success gets 1 - |that move| / trace_length, below the
-    post-success and predicted-success perceptions (label 1). A button is pressed on the move that enters
-    its press radius, so the states just outside it all end success traces; labelled 1, like the states
-    inside, they make a ring of U_g's maximum just outside the radius, where the expert hovers until an
-    anti-trace (dev-100, seed 17, G6 at epoch 950: U_g 0.92 five cm off the button, 0.83 on it; off:
-    the last state before the success is labelled 1, as in the authors' code)."""
+    """SPEC §5.9 candidate (measured, not adopted): k in the label 1 - k / trace_length also counts the
+    move that made the goal happen, so the last state before the success gets 1 - |that move| /
+    trace_length, below the post-success and predicted-success perceptions (label 1). A button is pressed
+    on the move that enters its press radius, so the last state before every press lies just outside it;
+    labelled 1, like the perceptions inside, these make a ring of U_g's maximum just outside the radius,
+    where the expert hovers until an anti-trace (dev-100, seed 17, G6 at epoch 950: U_g 0.93 six cm off
+    the button, 0.89 over it; off: the last state before the success is labelled 1, as in the authors'
+    code)."""
     label_predicted_success: bool = True
     """SPEC §5.9 (off in hgrail-authors): the world model's prediction of the successful move's outcome also
     gets label 1. The expert scores candidates by U_g of *predicted* perceptions, which hardly show the
