@@ -170,7 +170,7 @@ def main() -> None:
     parser.add_argument("--map", action="store_true",
                         help="with --object: U_g around the object when the goal's expert first starts a trial")
     parser.add_argument("--peaks", action="store_true",
-                        help="with --object: U_g over the object against its maximum nearby, by lit pattern")
+                        help="with --object: U_g over the object and its maximum nearby, by kind of labelled-1 input")
     args = parser.parse_args()
     if (args.map or args.peaks) and not args.object:
         parser.error("--map and --peaks need --object (the object to map U_g around), e.g. --object blue")
