@@ -90,19 +90,26 @@ def print_buffer(run: Run, goal: int, name: str) -> None:
                       f"mean label {y[k].mean():.2f}, zeros {int((y[k] == 0).sum()):3d}, mean U {u[k].mean():.2f}")
 
 
+def table_grid(centre: np.ndarray, half: float, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """The offsets of a 1 cm grid within ``half`` of ``centre`` (x, y) and its points at ``height``,
+    row by row (y offset, then x offset): an odd count, so the middle point is ``centre`` itself."""
+    offsets = np.arange(-half, half + 1e-9, 0.01)
+    return offsets, np.array([[centre[0] + dx, centre[1] + dy, height] for dy in offsets for dx in offsets])
+
+
 def print_map(run: Run, goal: int, name: str, height: float = 0.005, half: float = 0.1) -> None:
     """U_g over a 1 cm grid of the table plane at ``height``, within ``half`` of the object ``name`` (a
     substring), the rest of the scene as it is now; and where U_g peaks."""
     env, utility = run.env.unwrapped, run.agent.utilities[goal]
     j = object_index(env, name)
     centre = env._obj_pos[j, :2]
-    offsets = np.arange(-half, half + 1e-9, 0.01)
+    offsets, grid = table_grid(centre, half, height)
+    rows = grid.reshape(len(offsets), len(offsets), 3)
     print(f"U_g x 100 at z = {height} m around {env.contract.names[j]} at {np.round(centre, 3)} "
           f"(columns: x offset, rows: y offset, cm)")
     print("      " + "".join(f"{100 * dx:4.0f}" for dx in offsets))
     best = (-1.0, 0.0, 0.0)
-    for dy in offsets[::-1]:
-        ees = np.array([[centre[0] + dx, centre[1] + dy, height] for dx in offsets])
+    for dy, ees in zip(offsets[::-1], rows[::-1]):
         u = utility(env.contract.perceptions(env._obj_pos, ees, env._scale, env._tail))
         best = max(best, (float(u.max()), float(offsets[u.argmax()]), float(dy)))
         print(f"{100 * dy:5.0f} " + "".join(f"{100 * v:4.0f}" for v in u))
@@ -119,9 +126,9 @@ def print_peaks(run: Run, goal: int, name: str, half: float = 0.1) -> None:
     size = min(utility._n, utility.config.buffer_size)
     tails, counts = np.unique(utility._x[:size][utility._y[:size] > 0.95, 3 * n:].round(), axis=0,
                               return_counts=True)
-    centre, offsets = env._obj_pos[j, :2], np.arange(-half, half + 1e-9, 0.01)
-    grid = np.array([[centre[0] + dx, centre[1] + dy, 0.005] for dy in offsets for dx in offsets])
-    over = np.flatnonzero(np.all(np.abs(grid[:, :2] - centre) < 1e-9, axis=1))[0]
+    centre = env._obj_pos[j, :2]
+    _, grid = table_grid(centre, half, 0.005)
+    over = len(grid) // 2  # the grid point at the centre
     print(f"U_g over {env.contract.names[j]} and its maximum within {100 * half:.0f} cm, by the rest of the "
           f"perception (presence, lit and gripper bits) of its perceptions labelled > 0.95:")
     for k in np.argsort(-counts, kind="stable")[:8]:
